@@ -1,0 +1,228 @@
+"""The ``usvlab`` command line (typer).  Every command goes through the Python API."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any, Callable, Optional
+
+import typer
+
+from .components import FAMILIES
+from .errors import ConfigError, SimulationError, UsvlabError
+
+app = typer.Typer(
+    name="usvlab",
+    help="usvlab: compose, validate and run USV collision-avoidance scenarios.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+SetOpt = Annotated[list[str], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
+KindOpt = Annotated[Optional[str], typer.Option(help="component name (shortcut for components.<family>.kind)")]
+
+
+def _fail(message: str, code: int) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn usvlab errors into a message on stderr and a non-zero exit code (no traceback)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except ConfigError as exc:
+            _fail(str(exc), 2)
+        except SimulationError as exc:
+            _fail(str(exc), 3)
+        except UsvlabError as exc:
+            _fail(str(exc), 2)
+
+    return wrapper
+
+
+def _kind_overrides(base: dict[str, Any], **kinds: Optional[str]) -> list[str]:
+    """``--avoidance vo`` and friends as overrides; params are reset when the kind changes."""
+    out = []
+    comps = base.get("components") or {}
+    for family, kind in kinds.items():
+        if kind is None:
+            continue
+        out.append(f"components.{family}.kind={kind}")
+        if (comps.get(family) or {}).get("kind") != kind:
+            out.append(f"components.{family}.params={{}}")
+    return out
+
+
+def _load(path: Path, overrides: list[str], **kinds: Optional[str]):
+    from .config import apply_overrides, read_config_file, resolve_scenario
+
+    data = read_config_file(path)
+    data = apply_overrides(data, _kind_overrides(data, **kinds) + list(overrides))
+    return resolve_scenario(data, source=str(path))
+
+
+@app.command()
+@handle_errors
+def run(
+    scenario: Annotated[Path, typer.Argument(help="scenario file (YAML or TOML)")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/<name>)")] = None,
+    set_: SetOpt = [],
+    plant: KindOpt = None,
+    traffic: KindOpt = None,
+    guidance: KindOpt = None,
+    avoidance: KindOpt = None,
+    controller: KindOpt = None,
+    figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
+) -> None:
+    """Run one scenario and write config.yaml, trajectory.parquet, metrics.json and figures."""
+    from .api import run as run_api
+
+    sc = _load(scenario, set_, plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
+    result = run_api(sc)
+    out = out or Path("runs") / sc.name
+    result.save(out, figures=figures)
+    m = result.metrics
+    dmin = "n/a" if m.min_distance is None else f"{m.min_distance:.2f} m"
+    typer.echo(
+        f"{sc.name} [{m.avoidance}]: min distance {dmin} (d_min {m.d_min:g} m), "
+        f"safety {'VIOLATED' if m.safety_violated else 'kept'}, collided {m.collided}, "
+        f"goal {'reached at %.1f s' % m.time_to_goal if m.reached_goal else 'not reached'}, "
+        f"{m.sim_time:.1f} s simulated in {m.wall_time:.2f} s -> {out}"
+    )
+
+
+@app.command()
+@handle_errors
+def validate(
+    scenario: Annotated[Path, typer.Argument(help="scenario file (YAML or TOML)")],
+    set_: SetOpt = [],
+    show: Annotated[bool, typer.Option(help="print the resolved config")] = False,
+) -> None:
+    """Check a scenario file; print what it resolves to."""
+    sc = _load(scenario, set_)
+    c = sc.components
+    typer.echo(
+        f"{scenario}: valid scenario {sc.name!r}: {sc.duration:g} s at dt {sc.dt:g} s, "
+        f"{len(sc.obstacles)} obstacle(s); plant={c.plant.kind} traffic={c.traffic.kind} "
+        f"guidance={c.guidance.kind} avoidance={c.avoidance.kind} controller={c.controller.kind}"
+    )
+    if show:
+        typer.echo(sc.to_yaml())
+
+
+@app.command()
+@handle_errors
+def compose(
+    output: Annotated[Path, typer.Option("--output", "-o", help="where to write the composed YAML")],
+    from_: Annotated[Optional[Path], typer.Option("--from", help="start from this scenario file")] = None,
+    template: Annotated[Optional[str], typer.Option(help="start from a bundled template (see 'usvlab templates')")] = None,
+    name: Annotated[Optional[str], typer.Option(help="scenario name")] = None,
+    set_: SetOpt = [],
+    plant: KindOpt = None,
+    traffic: KindOpt = None,
+    guidance: KindOpt = None,
+    avoidance: KindOpt = None,
+    controller: KindOpt = None,
+) -> None:
+    """Mix components into a complete scenario and write it with every default spelled out."""
+    from .config import apply_overrides, dump_scenario, read_config_file, resolve_scenario
+    from .templates import template_path
+
+    if from_ is not None and template is not None:
+        raise UsvlabError("give either --from or --template, not both")
+    base = from_ if from_ is not None else template_path(template or "paper/head_on")
+    data = read_config_file(base)
+    extra = [f"name={name}"] if name else []
+    data = apply_overrides(
+        data,
+        _kind_overrides(data, plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
+        + extra
+        + list(set_),
+    )
+    sc = resolve_scenario(data, source=f"{base} with overrides")
+    dump_scenario(sc, output)
+    c = sc.components
+    typer.echo(
+        f"wrote {output}: {sc.name!r} with plant={c.plant.kind} traffic={c.traffic.kind} guidance={c.guidance.kind} "
+        f"avoidance={c.avoidance.kind} controller={c.controller.kind}"
+    )
+
+
+@app.command()
+@handle_errors
+def templates() -> None:
+    """List the bundled scenario templates."""
+    from .templates import list_templates
+
+    for name, path in list_templates().items():
+        typer.echo(f"{name:28s} {path}")
+
+
+def _param_rows(cls: type) -> list[dict[str, Any]]:
+    rows = []
+    for fname, f in cls.Params.model_fields.items():
+        ann = f.annotation
+        tname = ann.__name__ if isinstance(ann, type) else str(ann).replace("typing.", "")
+        default = f.get_default(call_default_factory=True)
+        rows.append({"name": fname, "type": tname, "default": default, "description": f.description or ""})
+    return rows
+
+
+@app.command()
+@handle_errors
+def plugins(
+    as_json: Annotated[bool, typer.Option("--json", help="machine-readable output")] = False,
+    family: Annotated[Optional[str], typer.Option(help="only this family")] = None,
+) -> None:
+    """Every registered component by family: package, version and parameters."""
+    from .registry import default_registry
+
+    reg = default_registry()
+    families = [family] if family else list(FAMILIES)
+    for f in families:
+        if f not in FAMILIES:
+            raise UsvlabError(f"unknown family {f!r}; families: {', '.join(FAMILIES)}")
+    data = {
+        f: [
+            {
+                "name": info.name,
+                "class": f"{info.cls.__module__}.{info.cls.__qualname__}",
+                "plugin": info.plugin,
+                "package": info.package,
+                "version": info.version,
+                "doc": (info.cls.__doc__ or "").strip().splitlines()[0] if info.cls.__doc__ else "",
+                "params": _param_rows(info.cls),
+                "schema": info.params_schema,
+            }
+            for info in (reg.info(f, n) for n in reg.names(f))
+        ]
+        for f in families
+    }
+    failed = [{"entry_point": x.entry_point, "package": x.package, "error": x.error} for x in reg.failed]
+    if as_json:
+        typer.echo(json.dumps({"components": data, "failed_plugins": failed}, indent=2, default=str))
+        return
+    for f, comps in data.items():
+        typer.echo(f"{f}:")
+        for c in comps:
+            typer.echo(f"  {c['name']}  ({c['package']} {c['version']}, plugin {c['plugin']!r})  {c['doc']}")
+            for p in c["params"]:
+                typer.echo(f"      {p['name']}: {p['type']} = {p['default']!r}  {p['description']}")
+    for x in failed:
+        typer.echo(f"failed plugin {x['entry_point']!r} from {x['package']}: {x['error']}", err=True)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,388 @@
+"""Scenario configuration: the pydantic models are the one schema.
+
+A scenario is a YAML (or TOML) file validated by :class:`Scenario`.  Each
+component is chosen by ``kind`` and its ``params`` are validated, while the
+file is loaded, against that component's own ``Params`` model.  Errors name
+the file, the dotted field and what was expected (:class:`ConfigError`).
+
+Units: SI; positions ``[north, east]`` in m; angles in rad, clockwise from
+north (a field named ``course_deg`` takes degrees instead).
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Any, Literal, Sequence
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .components import FAMILIES
+from .errors import ConfigError, UnknownComponentError
+from .registry import Registry, default_registry
+
+Point = tuple[float, float]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+def _check_finite_point(p: Point) -> Point:
+    if not all(math.isfinite(c) for c in p):
+        raise ValueError("coordinates must be finite numbers")
+    return p
+
+
+class VesselSpec(_Model):
+    """Initial state of a vessel (the own ship or an obstacle)."""
+
+    position: Point = Field(description="initial position [north, east], m")
+    course: float = Field(description="initial heading, rad clockwise from north (or give course_deg)")
+    speed: float = Field(ge=0.0, description="initial surge speed, m/s")
+    length: float = Field(
+        8.0,
+        gt=0.0,
+        description="hull length, m; the collision metric uses half of it as hull radius. "
+        "Default 8 m is a usvlab assumption (the paper gives no lengths; its 40 m look-ahead "
+        "is 3-5 ship lengths).",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _course_in_degrees(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "course_deg" in data:
+            if "course" in data:
+                raise ValueError("give either 'course' (rad) or 'course_deg' (deg), not both")
+            data = dict(data)
+            deg = data.pop("course_deg")
+            try:
+                data["course"] = math.radians(float(deg))
+            except (TypeError, ValueError):
+                raise ValueError(f"course_deg must be a number of degrees, got {deg!r}") from None
+        return data
+
+    _finite_position = field_validator("position")(classmethod(lambda cls, v: _check_finite_point(v)))
+
+    @field_validator("course")
+    @classmethod
+    def _finite_course(cls, v: float) -> float:
+        if not math.isfinite(v):
+            raise ValueError("must be a finite angle in rad")
+        return v
+
+
+class OwnShipSpec(VesselSpec):
+    """The own ship (the USV): initial state and route."""
+
+    waypoints: list[Point] = Field(min_length=2, description="route [north, east] m, at least two waypoints")
+    cruise_speed: float | None = Field(
+        None, gt=0.0, description="path-following speed u_d, m/s; defaults to the initial speed"
+    )
+
+    @field_validator("waypoints")
+    @classmethod
+    def _finite_waypoints(cls, v: list[Point]) -> list[Point]:
+        for p in v:
+            _check_finite_point(p)
+        for a, b in zip(v, v[1:]):
+            if a == b:
+                raise ValueError(f"consecutive waypoints must differ (repeated {list(a)})")
+        return v
+
+    @model_validator(mode="after")
+    def _fill_cruise_speed(self) -> "OwnShipSpec":
+        if self.cruise_speed is None:
+            if self.speed <= 0.0:
+                raise ValueError("cruise_speed must be given when the initial speed is 0")
+            self.cruise_speed = self.speed
+        return self
+
+
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
+
+
+class ObstacleSpec(VesselSpec):
+    """An obstacle vessel."""
+
+    name: str = Field(description="unique name, letters, digits, '_' or '-' (used in column names)")
+    waypoints: list[Point] | None = Field(None, description="route for traffic models that follow one; m")
+
+    @field_validator("name")
+    @classmethod
+    def _valid_name(cls, v: str) -> str:
+        if not _NAME.match(v):
+            raise ValueError("must start with a letter and hold only letters, digits, '_' or '-'")
+        return v
+
+
+class ComponentSpec(_Model):
+    """A component chosen by name, with parameters for its ``Params`` model."""
+
+    kind: str = Field(description="registered component name")
+    params: dict[str, Any] = Field(default_factory=dict, description="validated against the component's Params")
+
+
+DEFAULT_KINDS: dict[str, str] = {
+    "plant": "fossen3dof",
+    "traffic": "constant_velocity",
+    "guidance": "los",
+    "avoidance": "none",
+    "controller": "pd",
+}
+
+
+def _default(family: str):
+    return Field(default_factory=lambda: ComponentSpec(kind=DEFAULT_KINDS[family]))
+
+
+class ComponentsSpec(_Model):
+    """One component per family; a family left out (or given without ``kind``) takes its default."""
+
+    plant: ComponentSpec = _default("plant")
+    traffic: ComponentSpec = _default("traffic")
+    guidance: ComponentSpec = _default("guidance")
+    avoidance: ComponentSpec = _default("avoidance")
+    controller: ComponentSpec = _default("controller")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_kinds(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            data = {
+                k: ({"kind": DEFAULT_KINDS[k], **v} if k in DEFAULT_KINDS and isinstance(v, dict) and "kind" not in v else v)
+                for k, v in data.items()
+            }
+        return data
+
+
+class EngineSpec(_Model):
+    """How the loop integrates and when it stops."""
+
+    integrator: Literal["semi_implicit_euler", "rk4"] = Field(
+        "semi_implicit_euler", description="eq. (12) of the paper (default) or classical RK4 with tau held"
+    )
+    stop_at_goal: bool = Field(True, description="end the run when the guidance reports the last waypoint reached")
+    max_speed: float = Field(100.0, gt=0.0, description="|u|, |v| above this (m/s) is treated as divergence")
+    max_yaw_rate: float = Field(10.0, gt=0.0, description="|r| above this (rad/s) is treated as divergence")
+
+
+class EvaluationSpec(_Model):
+    """How a run is scored (independent of the policy's own tuning)."""
+
+    d_min: float = Field(20.0, gt=0.0, description="safe distance of eq. (2), m; below it the run violates safety")
+    small_alteration_deg: float = Field(
+        30.0,
+        gt=0.0,
+        description="course alterations below this (deg) count as small, i.e. not readily apparent (COLREG rule 8)",
+    )
+    alteration_tolerance_deg: float = Field(
+        0.5, ge=0.0, description="a change of the commanded course larger than this (deg) between steps is an alteration"
+    )
+    snapshot_times: list[float] | None = Field(
+        None, description="instants (s) at which the trajectory figure draws the vessels; default: 4 evenly spaced"
+    )
+    xte_settle_threshold: float = Field(
+        2.0, gt=0.0, description="m; cross-track error considered back on the path after an encounter"
+    )
+
+
+class Scenario(_Model):
+    """A complete, runnable scenario.  Every field can be overridden from the CLI."""
+
+    name: str = Field(description="scenario name (used in outputs)")
+    description: str = Field("", description="free text")
+    duration: float = Field(gt=0.0, description="simulated time, s")
+    dt: float = Field(0.1, gt=0.0, description="sampling period T, s")
+    seed: int = Field(0, ge=0, description="seed of the random generator handed to the components")
+    own_ship: OwnShipSpec
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    components: ComponentsSpec = Field(default_factory=ComponentsSpec)
+    engine: EngineSpec = Field(default_factory=EngineSpec)
+    evaluation: EvaluationSpec = Field(default_factory=EvaluationSpec)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
+        if self.duration < self.dt:
+            raise ValueError(f"duration ({self.duration} s) must be at least one sampling period dt ({self.dt} s)")
+        names = [o.name for o in self.obstacles]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"obstacle names must be unique; repeated: {', '.join(dup)}")
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        """Number of integration steps, ``round(duration / dt)``."""
+        return int(round(self.duration / self.dt))
+
+    def to_yaml(self) -> str:
+        """The fully resolved config as YAML (every default explicit)."""
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False, allow_unicode=True)
+
+
+# --------------------------------------------------------------------------- errors
+def _loc(loc: Sequence[Any]) -> str:
+    return ".".join(str(p) for p in loc)
+
+
+def _fields_at(model: type[BaseModel], loc: Sequence[Any]) -> list[str] | None:
+    """Field names of the sub-model reached by ``loc`` (for 'did you mean')."""
+    cls: Any = model
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if not (isinstance(cls, type) and issubclass(cls, BaseModel)) or part not in cls.model_fields:
+            return None
+        ann = cls.model_fields[part].annotation
+        args = getattr(ann, "__args__", ())
+        cls = next((a for a in (ann, *args) if isinstance(a, type) and issubclass(a, BaseModel)), None)
+    if isinstance(cls, type) and issubclass(cls, BaseModel):
+        return list(cls.model_fields)
+    return None
+
+
+def _problems(exc: ValidationError, model: type[BaseModel], prefix: Sequence[Any] = ()) -> list[tuple[str, str]]:
+    out = []
+    for err in exc.errors(include_url=False):
+        loc = tuple(prefix) + tuple(p for p in err["loc"] if p != "__root__")
+        if err["type"] == "extra_forbidden":
+            parent, bad = err["loc"][:-1], str(err["loc"][-1])
+            allowed = _fields_at(model, parent) or []
+            close = difflib.get_close_matches(bad, allowed, n=2, cutoff=0.6)
+            msg = f"unknown field {bad!r}"
+            if close:
+                msg += f"; did you mean {' or '.join(repr(c) for c in close)}?"
+            if allowed:
+                msg += f" (expected one of: {', '.join(allowed)})"
+        else:
+            msg = err["msg"]
+            if err["type"] not in ("missing",) and "input" in err and not isinstance(err["input"], dict):
+                msg += f" (got {err['input']!r})"
+        out.append((_loc(loc), msg))
+    return out
+
+
+# --------------------------------------------------------------------------- loading
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """Parse a YAML (``.yaml``/``.yml``) or TOML (``.toml``) file into a mapping."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(path), [("", "file not found")]) from None
+    except OSError as exc:
+        raise ConfigError(str(path), [("", f"cannot read file: {exc.strerror}")]) from None
+    if path.suffix.lower() == ".toml":
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(str(path), [("", f"malformed TOML: {exc}")]) from None
+    else:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = getattr(exc, "problem", None) or str(exc)
+            raise ConfigError(str(path), [("", f"malformed YAML{where}: {problem}")]) from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(str(path), [("", f"expected a mapping at the top level, got {type(data).__name__}")])
+    return data
+
+
+def apply_overrides(data: dict[str, Any], overrides: Sequence[str], source: str = "--set") -> dict[str, Any]:
+    """Return a copy of ``data`` with ``dotted.path=value`` overrides applied.
+
+    Values are parsed as YAML scalars or flow collections (``3``, ``true``,
+    ``[1, 2]``, ``{kind: vo}``); list items are addressed by index
+    (``obstacles.0.speed=2``).
+    """
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(source, [(item, "an override must look like dotted.path=value")])
+        key, raw = item.split("=", 1)
+        parts = [p for p in key.strip().split(".") if p]
+        if not parts:
+            raise ConfigError(source, [(item, "empty field path")])
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else ""
+        except yaml.YAMLError as exc:
+            raise ConfigError(source, [(key, f"cannot parse value {raw!r}: {exc}")]) from None
+        node: Any = data
+        for i, part in enumerate(parts[:-1]):
+            nxt = parts[i + 1]
+            if isinstance(node, list):
+                idx = _index(node, part, source, parts[: i + 1])
+                node = node[idx]
+                continue
+            if part not in node or node[part] is None:
+                node[part] = [] if nxt.isdigit() else {}
+            node = node[part]
+            if not isinstance(node, (dict, list)):
+                raise ConfigError(source, [(".".join(parts[: i + 1]), f"is a {type(node).__name__}, cannot set {nxt!r} inside it")])
+        last = parts[-1]
+        if isinstance(node, list):
+            node[_index(node, last, source, parts)] = value
+        else:
+            node[last] = value
+    return data
+
+
+def _index(node: list, part: str, source: str, path: list[str]) -> int:
+    if not part.isdigit() or int(part) >= len(node):
+        raise ConfigError(source, [(".".join(path), f"list index {part!r} out of range (list has {len(node)} items)")])
+    return int(part)
+
+
+def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: Registry | None = None) -> Scenario:
+    """Validate a mapping into a :class:`Scenario` with every component's params resolved.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source``, each offending field and what was expected.
+    """
+    registry = registry or default_registry()
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(source, _problems(exc, Scenario)) from None
+    problems: list[tuple[str, str]] = []
+    for family in FAMILIES:
+        spec: ComponentSpec = getattr(scenario.components, family)
+        try:
+            cls = registry.get(family, spec.kind)
+        except UnknownComponentError as exc:
+            problems.append((f"components.{family}.kind", str(exc)))
+            continue
+        try:
+            params = cls.Params.model_validate(spec.params)
+        except ValidationError as exc:
+            problems += _problems(exc, cls.Params, ("components", family, "params"))
+            continue
+        spec.params = params.model_dump(mode="json")
+    if problems:
+        raise ConfigError(source, problems)
+    return scenario
+
+
+def load_scenario(path: str | Path, overrides: Sequence[str] = (), *, registry: Registry | None = None) -> Scenario:
+    """Read, override and validate a scenario file (see :func:`resolve_scenario`)."""
+    data = apply_overrides(read_config_file(path), overrides)
+    return resolve_scenario(data, source=str(path), registry=registry)
+
+
+def dump_scenario(scenario: Scenario, path: str | Path) -> Path:
+    """Write the resolved scenario as YAML, atomically."""
+    from .io import atomic_write_text
+
+    return atomic_write_text(Path(path), scenario.to_yaml())

@@ -1,0 +1,82 @@
+"""The extension points of usvlab: every pluggy hook a plugin may implement.
+
+A plugin is any module or object with functions decorated by
+:data:`usvlab.hookimpl`.  Built-in components and third-party packages are
+loaded the same way, from the entry-point group ``usvlab``.  Hooks are always
+called with keyword arguments; an implementation may accept fewer arguments
+than the specification.  An implementation whose name matches no
+specification here is refused when the plugin manager is built.
+
+Each ``usvlab_register_*`` hook receives ``register``, a callable taking one
+component class; call it once per component the plugin provides::
+
+    @usvlab.hookimpl
+    def usvlab_register_guidance(register):
+        register(IntegralLOS)
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable
+
+import pluggy
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .components import AvoidancePolicy, Controller, GuidanceLaw, PlantModel, TrafficModel
+
+PROJECT = "usvlab"
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+
+@hookspec
+def usvlab_register_plants(register: "Callable[[type[PlantModel]], None]") -> None:
+    """Register plant models (vessel dynamics), subclasses of :class:`usvlab.PlantModel`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_traffic(register: "Callable[[type[TrafficModel]], None]") -> None:
+    """Register traffic models (obstacle motion), subclasses of :class:`usvlab.TrafficModel`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_guidance(register: "Callable[[type[GuidanceLaw]], None]") -> None:
+    """Register guidance laws (path following), subclasses of :class:`usvlab.GuidanceLaw`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_avoidance(register: "Callable[[type[AvoidancePolicy]], None]") -> None:
+    """Register collision-avoidance policies, subclasses of :class:`usvlab.AvoidancePolicy`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_controllers(register: "Callable[[type[Controller]], None]") -> None:
+    """Register motion controllers, subclasses of :class:`usvlab.Controller`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec(firstresult=True)
+def usvlab_closed_loop_rollout(plant: "PlantModel", controller: "Controller") -> Any:
+    """Offer a compiled closed-loop rollout for this plant/controller pair.
+
+    Called when a run starts, before the avoidance policy is reset.  Return
+    ``None`` if the pair is not supported; otherwise an object with the
+    interface of :class:`usvlab.rollout.ClosedLoopRollout`.  Stops at the first
+    non-``None`` result.  Policies fall back to the vectorised reference
+    rollout through the plant and controller batch interfaces when no plugin
+    answers.
+    """

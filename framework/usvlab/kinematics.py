@@ -1,0 +1,67 @@
+"""Frames and angle helpers (flat-earth NED, see ``CONVENTIONS.md``).
+
+``x`` is north, ``y`` is east, angles are measured clockwise from north and
+wrapped to ``(-pi, pi]``.  All functions broadcast over leading dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
+    """Wrap an angle (rad) to ``(-pi, pi]``."""
+    a = np.asarray(angle, dtype=float)
+    w = np.pi - np.mod(np.pi - a, TWO_PI)
+    return float(w) if w.ndim == 0 else w
+
+
+def rotation(psi: ArrayLike) -> NDArray[np.float64]:
+    """The rotation ``J(psi)`` of eq. (1): body velocities to NED rates.
+
+    Parameters
+    ----------
+    psi
+        Heading (rad), any shape ``S``.
+
+    Returns
+    -------
+    ndarray, shape ``S + (3, 3)``
+    """
+    psi = np.asarray(psi, dtype=float)
+    c, s = np.cos(psi), np.sin(psi)
+    J = np.zeros(psi.shape + (3, 3))
+    J[..., 0, 0], J[..., 0, 1] = c, -s
+    J[..., 1, 0], J[..., 1, 1] = s, c
+    J[..., 2, 2] = 1.0
+    return J
+
+
+def body_to_ned(psi: ArrayLike, nu: ArrayLike) -> NDArray[np.float64]:
+    """``eta_dot = J(psi) nu`` for ``psi`` of shape ``(n,)`` and ``nu`` of shape ``(n, 3)``."""
+    psi = np.asarray(psi, dtype=float)
+    nu = np.asarray(nu, dtype=float)
+    c, s = np.cos(psi), np.sin(psi)
+    out = np.empty(np.broadcast_shapes(nu.shape, psi.shape + (3,)))
+    out[..., 0] = c * nu[..., 0] - s * nu[..., 1]
+    out[..., 1] = s * nu[..., 0] + c * nu[..., 1]
+    out[..., 2] = nu[..., 2]
+    return out
+
+
+def course_velocity(speed: ArrayLike, course: ArrayLike) -> NDArray[np.float64]:
+    """NED velocity ``[v_north, v_east]`` (m/s) of a given speed and course; shape ``(..., 2)``."""
+    speed = np.asarray(speed, dtype=float)
+    course = np.asarray(course, dtype=float)
+    return np.stack(np.broadcast_arrays(speed * np.cos(course), speed * np.sin(course)), axis=-1)
+
+
+def relative_bearing(own_position, own_heading, target_position) -> NDArray[np.float64] | float:
+    """Relative bearing of a target: clockwise angle from own heading to the line of sight, in ``[0, 2 pi)``."""
+    d = np.asarray(target_position, dtype=float) - np.asarray(own_position, dtype=float)
+    los = np.arctan2(d[..., 1], d[..., 0])
+    b = np.mod(los - np.asarray(own_heading, dtype=float), TWO_PI)
+    return float(b) if np.ndim(b) == 0 else b

@@ -1,0 +1,46 @@
+"""Scenario templates: the YAML files of the repository's ``scenarios/`` folder.
+
+A template is named by its path below ``scenarios/`` without the suffix, e.g.
+``paper/head_on``.  Installed wheels carry the folder as package data; a
+source checkout reads it in place.
+"""
+
+from __future__ import annotations
+
+import difflib
+from importlib import resources
+from pathlib import Path
+
+from .errors import UsvlabError
+
+SUFFIXES = (".yaml", ".yml", ".toml")
+
+
+def scenarios_root() -> Path:
+    """The folder holding the bundled scenarios."""
+    packaged = Path(str(resources.files("usvlab"))) / "scenarios"
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def list_templates() -> dict[str, Path]:
+    """Template name -> file."""
+    root = scenarios_root()
+    if not root.is_dir():
+        return {}
+    return {
+        p.relative_to(root).with_suffix("").as_posix(): p
+        for p in sorted(root.rglob("*"))
+        if p.suffix in SUFFIXES and p.is_file()
+    }
+
+
+def template_path(name: str) -> Path:
+    """The file of template ``name``; an unknown name suggests close matches."""
+    templates = list_templates()
+    if name in templates:
+        return templates[name]
+    close = difflib.get_close_matches(name, list(templates), n=3, cutoff=0.4)
+    hint = f" Did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    raise UsvlabError(f"unknown template {name!r}.{hint} Available: {', '.join(templates) or 'none'}.")

@@ -1,0 +1,104 @@
+"""Fossen 3-DOF USV model (eq. 1 of the paper, Table 1 coefficients).
+
+Registered as the plant ``fossen3dof``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from pydantic import Field, model_validator
+
+import usvlab
+from usvlab import ComponentParams, PlantModel
+
+
+class Fossen3DOF(PlantModel):
+    """Underactuated surface vessel, Fossen (2011), as eq. (1) of the paper.
+
+    ``M nu_dot + C(nu) nu + D(nu) nu = tau`` with
+
+    * ``M = [[m11, 0, 0], [0, m22, m23], [0, m32, m33]]`` (symmetric, ``m23 = m32``),
+    * ``C(nu)`` the Coriolis-centripetal matrix of eq. (1)
+      (``C13 = -(m22 v + m23 r)``, ``C23 = m11 u`` and the skew-symmetric entries),
+    * ``D(nu) = -diag(X_u1 + X_u2 |u| + X_u3 u^2, Y_v1 + Y_v2 |v| + Y_v3 v^2, N_r1 + N_r2 |r| + N_r3 r^2)``.
+
+    Defaults are Table 1 of the paper (taken as SI; the table's units are
+    garbled in the text).  All damping coefficients must be ``<= 0`` so the
+    model is dissipative.  Optional actuator saturation of ``tau_u``, ``tau_r``
+    is off by default (the paper gives none).
+    """
+
+    name: ClassVar[str] = "fossen3dof"
+
+    class Params(ComponentParams):
+        m11: float = Field(3980.0, gt=0, description="surge mass incl. added mass, kg (Table 1)")
+        m22: float = Field(3980.0, gt=0, description="sway mass incl. added mass, kg (Table 1)")
+        m23: float = Field(0.0, description="sway-yaw coupling m x_g - Y_rdot, kg m (Table 1 gives none)")
+        m32: float = Field(0.0, description="yaw-sway coupling, kg m; must equal m23")
+        m33: float = Field(19703.0, gt=0, description="yaw inertia incl. added inertia, kg m^2 (Table 1)")
+        X_u1: float = Field(-50.0, le=0, description="linear surge damping, kg/s")
+        X_u2: float = Field(-135.0, le=0, description="quadratic surge damping, kg/m")
+        X_u3: float = Field(0.0, le=0, description="cubic surge damping, kg s/m^2")
+        Y_v1: float = Field(-200.0, le=0, description="linear sway damping, kg/s")
+        Y_v2: float = Field(-2000.0, le=0, description="quadratic sway damping, kg/m")
+        Y_v3: float = Field(0.0, le=0, description="cubic sway damping, kg s/m^2")
+        N_r1: float = Field(-3224.0, le=0, description="linear yaw damping, kg m^2/s")
+        N_r2: float = Field(0.0, le=0, description="quadratic yaw damping, kg m^2")
+        N_r3: float = Field(-3224.0, le=0, description="cubic yaw damping, kg m^2 s")
+        tau_u_max: float | None = Field(None, gt=0, description="surge force saturation |tau_u|, N; none by default")
+        tau_r_max: float | None = Field(None, gt=0, description="yaw moment saturation |tau_r|, N m; none by default")
+
+        @model_validator(mode="after")
+        def _positive_definite(self):
+            if self.m23 != self.m32:
+                raise ValueError("M must be symmetric: m23 must equal m32")
+            if self.m22 * self.m33 - self.m23 * self.m32 <= 0:
+                raise ValueError("M must be positive definite: m22 * m33 > m23 * m32")
+            return self
+
+    def __init__(self, params=None, **kwargs):
+        super().__init__(params, **kwargs)
+        p = self.params
+        self._M = np.array([[p.m11, 0.0, 0.0], [0.0, p.m22, p.m23], [0.0, p.m32, p.m33]])
+        self._minv = np.linalg.inv(self._M)
+
+    def mass_matrix(self) -> np.ndarray:
+        return self._M.copy()
+
+    def damping_coefficients(self, nu: np.ndarray) -> np.ndarray:
+        """Diagonal of ``D(nu)`` (positive for dissipation), shape ``(n, 3)``."""
+        p = self.params
+        u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
+        out = np.empty_like(nu)
+        out[:, 0] = -(p.X_u1 + p.X_u2 * np.abs(u) + p.X_u3 * u * u)
+        out[:, 1] = -(p.Y_v1 + p.Y_v2 * np.abs(v) + p.Y_v3 * v * v)
+        out[:, 2] = -(p.N_r1 + p.N_r2 * np.abs(r) + p.N_r3 * r * r)
+        return out
+
+    def hydrodynamic_forces(self, nu: np.ndarray) -> np.ndarray:
+        p = self.params
+        u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
+        f = self.damping_coefficients(nu) * nu
+        c13 = p.m22 * v + p.m23 * r
+        f[:, 0] += -c13 * r
+        f[:, 1] += p.m11 * u * r
+        f[:, 2] += c13 * u - p.m11 * u * v
+        return f
+
+    def actuate(self, tau: np.ndarray) -> np.ndarray:
+        p = self.params
+        if p.tau_u_max is None and p.tau_r_max is None:
+            return tau
+        tau = tau.copy()
+        if p.tau_u_max is not None:
+            np.clip(tau[:, 0], -p.tau_u_max, p.tau_u_max, out=tau[:, 0])
+        if p.tau_r_max is not None:
+            np.clip(tau[:, 2], -p.tau_r_max, p.tau_r_max, out=tau[:, 2])
+        return tau
+
+
+@usvlab.hookimpl
+def usvlab_register_plants(register):
+    register(Fossen3DOF)

@@ -1,0 +1,89 @@
+"""Line-of-sight path following, eqs. (17)-(18) of the paper.
+
+Registered as the guidance law ``los``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import Field
+
+import usvlab
+from usvlab import ComponentParams, GuidanceCommand, GuidanceLaw
+
+
+def leg_frame(a: np.ndarray, b: np.ndarray, position: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Path angle of leg ``a -> b`` and the along-track / signed cross-track coordinates of ``position`` ``(n, 2)``.
+
+    The cross-track error ``e`` is positive when the point lies to starboard of
+    the path direction (NED, clockwise angles).
+    """
+    psi_p = float(np.arctan2(b[1] - a[1], b[0] - a[0]))
+    d = position - a
+    c, s = np.cos(psi_p), np.sin(psi_p)
+    along = d[:, 0] * c + d[:, 1] * s
+    cross = -d[:, 0] * s + d[:, 1] * c
+    return psi_p, along, cross
+
+
+class LOS(GuidanceLaw):
+    """Lookahead-based LOS: ``psi_d = psi_p + atan(-e / Delta)`` (eq. 17).
+
+    The active waypoint ``P_k`` switches to ``P_{k+1}`` once the ship is inside
+    its acceptance circle of radius ``R`` (eq. 18).  After the last waypoint,
+    ``after_last="hold_course"`` keeps following the last leg's line,
+    ``"stop"`` commands zero speed.
+    """
+
+    name: ClassVar[str] = "los"
+
+    class Params(ComponentParams):
+        lookahead: float = Field(40.0, gt=0, description="look-ahead distance Delta, m (Table 2)")
+        acceptance_radius: float = Field(10.0, gt=0, description="acceptance circle radius R, m (Table 2, eq. 18)")
+        after_last: Literal["hold_course", "stop"] = Field(
+            "hold_course", description="behaviour once the last waypoint is reached"
+        )
+
+    def reset(self, route, speed):
+        self.route = np.asarray(route, dtype=float)
+        self.speed = float(speed)
+        self._k = 1
+        self._finished = False
+
+    @property
+    def finished(self):
+        return self._finished
+
+    @property
+    def active_leg(self):
+        return self._k
+
+    def update(self, t, eta, nu, dt):
+        if self._finished:
+            return
+        wp = self.route[self._k]
+        if (wp[0] - eta[0]) ** 2 + (wp[1] - eta[1]) ** 2 <= self.params.acceptance_radius**2:
+            if self._k < len(self.route) - 1:
+                self._k += 1
+            else:
+                self._finished = True
+
+    def cross_track(self, eta: np.ndarray) -> tuple[float, np.ndarray]:
+        """Path angle and signed cross-track error of the active leg for ``eta`` ``(n, 3)``."""
+        psi_p, _, e = leg_frame(self.route[self._k - 1], self.route[self._k], eta[:, :2])
+        return psi_p, e
+
+    def guide(self, t, eta, nu):
+        psi_p, e = self.cross_track(eta)
+        n = len(eta)
+        course = psi_p + np.arctan(-e / self.params.lookahead)
+        stop = self._finished and self.params.after_last == "stop"
+        speed = np.full(n, 0.0 if stop else self.speed)
+        return GuidanceCommand(speed, usvlab.wrap_angle(course) * np.ones(n), np.zeros(n), e)
+
+
+@usvlab.hookimpl
+def usvlab_register_guidance(register):
+    register(LOS)

@@ -1,0 +1,51 @@
+"""Surge P / yaw PD controller of eq. (19) of the paper.
+
+Registered as the controller ``pd``.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from pydantic import Field
+
+import usvlab
+from usvlab import ComponentParams, Controller
+
+
+class PD(Controller):
+    """Eq. (19), after Myre (2016), as read in ``CONVENTIONS.md``.
+
+    ``tau_u = [C(nu) nu + D(nu) nu]_u + m11 K_pu (u_d - u)``: the model's
+    Coriolis and surge damping are cancelled, so ``u_dot = K_pu (u_d - u)``.
+
+    ``tau_r = m33 K_ppsi (wrap(psi_d - psi) + K_dpsi (psi_d_dot - r))``.
+
+    ``M`` and the hydrodynamic forces are read from the bound plant.
+    """
+
+    name: ClassVar[str] = "pd"
+
+    class Params(ComponentParams):
+        K_pu: float = Field(0.1, gt=0, description="surge proportional gain, 1/s (Table 2)")
+        K_ppsi: float = Field(5.0, gt=0, description="yaw proportional gain, 1/s^2 per rad (Table 2)")
+        K_dpsi: float = Field(1.0, ge=0, description="yaw derivative gain, s (Table 2)")
+
+    def bind(self, plant):
+        super().bind(plant)
+        M = plant.mass_matrix()
+        self._m11, self._m33 = float(M[0, 0]), float(M[2, 2])
+
+    def control(self, eta, nu, speed, course, yaw_rate):
+        p = self.params
+        tau = np.zeros_like(nu)
+        tau[:, 0] = self.plant.hydrodynamic_forces(nu)[:, 0] + self._m11 * p.K_pu * (speed - nu[:, 0])
+        heading_error = usvlab.wrap_angle(course - eta[:, 2])
+        tau[:, 2] = self._m33 * p.K_ppsi * (heading_error + p.K_dpsi * (yaw_rate - nu[:, 2]))
+        return tau
+
+
+@usvlab.hookimpl
+def usvlab_register_controllers(register):
+    register(PD)

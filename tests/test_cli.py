@@ -1,0 +1,80 @@
+"""The real ``usvlab`` commands, run as a user runs them (subprocesses)."""
+
+import json
+import subprocess
+
+import pandas as pd
+import yaml
+
+from conftest import SCENARIOS
+
+CROSSING = SCENARIOS / "examples" / "crossing.yaml"
+
+
+def usv(cmd, *args, cwd=None):
+    return subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_run_writes_outputs_and_collision_is_not_an_error(usvlab_cmd, tmp_path):
+    out = tmp_path / "run"
+    p = usv(usvlab_cmd, "run", CROSSING, "--out", out, "--set", "duration=30")
+    assert p.returncode == 0, p.stderr
+    assert "collided True" in p.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["collided"] is True and metrics["avoidance"] == "none"
+    df = pd.read_parquet(out / "trajectory.parquet")
+    assert df["t"].iloc[-1] <= 30.0 and "obs.OV.distance" in df
+    config = yaml.safe_load((out / "config.yaml").read_text())
+    assert config["duration"] == 30.0
+    assert config["components"]["controller"]["params"]["K_pu"] == 0.1
+
+
+def test_run_with_third_party_guidance(usvlab_cmd, tmp_path):
+    p = usv(usvlab_cmd, "run", CROSSING, "--guidance", "ilos", "--out", tmp_path / "r", "--no-figures")
+    assert p.returncode == 0, p.stderr
+    assert yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())["components"]["guidance"]["params"]["integral_gain"] == 0.5
+
+
+def test_bad_inputs_exit_nonzero_without_traceback(usvlab_cmd, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nduration: [\n")
+    cases = [
+        (["validate", bad], "malformed YAML"),
+        (["validate", CROSSING, "--set", "dt=-1"], "dt: Input should be greater than 0"),
+        (["run", CROSSING, "--avoidance", "nonee"], "Did you mean 'none'"),
+        (["validate", CROSSING, "--set", "components.guidance.params.lookahed=3"], "did you mean 'lookahead'"),
+        (["validate", tmp_path / "missing.yaml"], "file not found"),
+    ]
+    for args, needle in cases:
+        p = usv(usvlab_cmd, *args)
+        assert p.returncode != 0, args
+        assert needle in p.stderr, (args, p.stderr)
+        assert "Traceback" not in p.stderr
+
+
+def test_compose_mixes_components_and_validates(usvlab_cmd, tmp_path):
+    out = tmp_path / "mixed.yaml"
+    p = usv(usvlab_cmd, "compose", "--from", CROSSING, "--guidance", "ilos", "--set", "components.guidance.params.integral_gain=0.2",
+            "--set", "engine.integrator=rk4", "--name", "mixed", "-o", out)
+    assert p.returncode == 0, p.stderr
+    data = yaml.safe_load(out.read_text())
+    assert data["name"] == "mixed" and data["engine"]["integrator"] == "rk4"
+    assert data["components"]["guidance"] == {"kind": "ilos", "params": {
+        "lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course", "integral_gain": 0.2}}
+    assert "m11" in data["components"]["plant"]["params"]
+    v = usv(usvlab_cmd, "validate", out)
+    assert v.returncode == 0 and "valid scenario 'mixed'" in v.stdout
+    bad = usv(usvlab_cmd, "compose", "--template", "paper/head_onn", "-o", tmp_path / "x.yaml")
+    assert bad.returncode != 0 and "Did you mean 'paper/head_on'" in bad.stderr
+
+
+def test_plugins_json_lists_components_with_params(usvlab_cmd):
+    p = usv(usvlab_cmd, "plugins", "--json")
+    assert p.returncode == 0, p.stderr
+    data = json.loads(p.stdout)["components"]
+    los = next(c for c in data["guidance"] if c["name"] == "los")
+    assert los["package"] == "usvlab"
+    assert {"name": "lookahead", "type": "float", "default": 40.0, "description": "look-ahead distance Delta, m (Table 2)"} in los["params"]
+    ilos = next(c for c in data["guidance"] if c["name"] == "ilos")
+    assert ilos["package"] == "usvlab-ilos"
+    assert set(data) == {"plant", "traffic", "guidance", "avoidance", "controller"}
