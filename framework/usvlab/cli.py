@@ -165,6 +165,93 @@ def templates() -> None:
         typer.echo(f"{name:28s} {path}")
 
 
+def _policies(text: str) -> list[str]:
+    out = [p.strip() for p in text.split(",") if p.strip()]
+    if not out:
+        raise UsvlabError("--avoidance needs at least one policy name")
+    from .registry import default_registry
+
+    reg = default_registry()
+    for p in out:
+        reg.info("avoidance", p)  # unknown names fail here, with suggestions
+    return out
+
+
+def _print_outcomes(outcomes, frame, out: Path) -> None:
+    from .batch import markdown_table
+
+    typer.echo(markdown_table(frame))
+    for o in outcomes:
+        if not o.ok:
+            typer.echo(f"warning: {o.scenario} [{o.avoidance}] failed: {o.error} (see {o.out_dir / 'error.txt'})", err=True)
+    typer.echo(f"outputs in {out}")
+
+
+@app.command("compare")
+@handle_errors
+def compare_cmd(
+    scenario: Annotated[Path, typer.Argument(help="scenario file")],
+    avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo,sbg_srf",
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/compare/<name>)")] = None,
+    set_: SetOpt = [],
+    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
+) -> None:
+    """Run several avoidance policies on one scenario: each run's outputs, a metrics table and overlaid figures."""
+    from .batch import compare, default_jobs
+
+    sc = _load(scenario, set_)
+    out = out or Path("runs") / "compare" / sc.name
+    outcomes, frame = compare(sc, _policies(avoidance), out, jobs=jobs or default_jobs(), figures=figures)
+    _print_outcomes(outcomes, frame, out)
+
+
+@app.command()
+@handle_errors
+def paper(
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/paper"),
+    avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo,sbg_srf",
+    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
+) -> None:
+    """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table."""
+    import pandas as pd
+
+    from .batch import compare, default_jobs, write_tables
+    from .config import load_scenario
+    from .templates import list_templates
+
+    policies = _policies(avoidance)
+    frames, all_outcomes = [], []
+    for name, path in list_templates().items():
+        if not name.startswith("paper/"):
+            continue
+        sc = load_scenario(path)
+        outcomes, frame = compare(sc, policies, out / sc.name, jobs=jobs or default_jobs(), figures=figures)
+        frames.append(frame)
+        all_outcomes += outcomes
+    frame = pd.concat(frames, ignore_index=True)
+    write_tables(frame, out, "summary")
+    _print_outcomes(all_outcomes, frame, out)
+
+
+@app.command()
+@handle_errors
+def bench(
+    quick: Annotated[bool, typer.Option(help="short measurement (for smoke tests)")] = False,
+    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="also write the JSON here")] = None,
+) -> None:
+    """Measure the hot paths and print the figures as JSON (see usvlab.bench)."""
+    from .bench import run_benchmarks
+    from .io import atomic_write_json
+
+    figures = run_benchmarks(quick=quick)
+    text = json.dumps(figures, indent=2)
+    typer.echo(text)
+    if output is not None:
+        atomic_write_json(output, figures)
+
+
 def _param_rows(cls: type) -> list[dict[str, Any]]:
     rows = []
     for fname, f in cls.Params.model_fields.items():

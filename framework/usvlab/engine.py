@@ -7,6 +7,7 @@ randomness comes from a generator seeded with ``scenario.seed``).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -87,7 +88,7 @@ class SimulationOutput:
 
 
 def _check(values: Any, what: str, t: float, component: str) -> None:
-    if not np.all(np.isfinite(values)):
+    if not np.isfinite(values).all():
         raise SimulationError(f"{what} is not finite ({np.asarray(values).tolist()})", time=t, component=component)
 
 
@@ -126,7 +127,7 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
         return integrate(stack.plant, eta, nu, tau, h)
 
     extras = {}
-    fast = registry.closed_loop_rollout(stack.plant, stack.controller)
+    fast = registry.closed_loop_rollout(stack.plant, stack.controller, scenario.engine.integrator)
     if fast is not None:
         extras["closed_loop_rollout"] = fast
     stack.avoidance.reset(
@@ -141,15 +142,17 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
     modes = stack.avoidance.modes
     wall0 = time.perf_counter()
     for k in range(n_steps + 1):
-        t = k * dt
+        t = round(k * dt, 9)
         obstacles = _call("traffic", t, stack.traffic.observe, t)
         _check(obstacles.position, "obstacle position", t, "traffic")
         _check(obstacles.velocity, "obstacle velocity", t, "traffic")
         _call("guidance", t, stack.guidance.update, t, eta[0], nu[0], dt)
         cmd = _call("guidance", t, stack.guidance.guide, t, eta, nu)
-        _check([cmd.speed[0], cmd.course[0], cmd.yaw_rate[0]], "guidance command", t, "guidance")
+        if not (math.isfinite(cmd.speed[0]) and math.isfinite(cmd.course[0]) and math.isfinite(cmd.yaw_rate[0])):
+            _check([cmd.speed[0], cmd.course[0], cmd.yaw_rate[0]], "guidance command", t, "guidance")
         decision = _call("avoidance", t, stack.avoidance.decide, t, eta[0], nu[0], obstacles, cmd)
-        _check([decision.speed, decision.course, decision.yaw_rate], "avoidance reference", t, "avoidance")
+        if not (math.isfinite(decision.speed) and math.isfinite(decision.course) and math.isfinite(decision.yaw_rate)):
+            _check([decision.speed, decision.course, decision.yaw_rate], "avoidance reference", t, "avoidance")
         if decision.mode not in modes:
             raise SimulationError(f"mode {decision.mode!r} is not one of {modes}", time=t, component="avoidance")
         u_d = np.array([decision.speed])

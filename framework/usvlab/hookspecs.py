@@ -70,12 +70,14 @@ def usvlab_register_controllers(register: "Callable[[type[Controller]], None]") 
 
 
 @hookspec(firstresult=True)
-def usvlab_closed_loop_rollout(plant: "PlantModel", controller: "Controller") -> Any:
+def usvlab_closed_loop_rollout(plant: "PlantModel", controller: "Controller", integrator: str) -> Any:
     """Offer a compiled closed-loop rollout for this plant/controller pair.
 
-    Called when a run starts, before the avoidance policy is reset.  Return
-    ``None`` if the pair is not supported; otherwise an object with the
-    interface of :class:`usvlab.rollout.ClosedLoopRollout`.  Stops at the first
+    Called when a run starts, before the avoidance policy is reset, with the
+    bound controller and the name of the engine's integrator.  Return
+    ``None`` if the combination is not supported; otherwise a callable with
+    the interface of :class:`usvlab.rollout.ClosedLoopRollout` that gives
+    the same result as :func:`usvlab.rollout.reference_rollout`.  Stops at the first
     non-``None`` result.  Policies fall back to the vectorised reference
     rollout through the plant and controller batch interfaces when no plugin
     answers.

@@ -6,6 +6,8 @@ wrapped to ``(-pi, pi]``.  All functions broadcast over leading dimensions.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -13,9 +15,10 @@ TWO_PI = 2.0 * np.pi
 
 
 def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
-    """Wrap an angle (rad) to ``(-pi, pi]``."""
-    a = np.asarray(angle, dtype=float)
-    w = np.pi - np.mod(np.pi - a, TWO_PI)
+    """Wrap an angle (rad) to ``(-pi, pi]``; a float for scalar input, an array otherwise."""
+    if isinstance(angle, (float, int)):
+        return math.pi - math.fmod(math.fmod(math.pi - angle, TWO_PI) + TWO_PI, TWO_PI)
+    w = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), TWO_PI)
     return float(w) if w.ndim == 0 else w
 
 

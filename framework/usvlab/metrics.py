@@ -18,13 +18,15 @@ Definitions (all in SI units, angles in rad unless the name says otherwise):
 ``path_length``
     Distance sailed (m).
 ``course_alterations``
-    Steps in an avoidance mode (any mode other than ``path_following``) at
-    which the commanded course changed by more than
-    ``evaluation.alteration_tolerance_deg`` from the previous step: the
-    number of distinct commanded course changes while avoiding, the change at
-    the onset of avoidance included.
+    Number of distinct commanded course changes while avoiding (in any mode
+    other than ``path_following``), the change at the onset of avoidance
+    included.  A step *changes* the command when ``|wrap(psi_d[k] -
+    psi_d[k-1])|`` exceeds ``evaluation.alteration_tolerance_deg``;
+    consecutive changing steps turning the same way form one alteration (a
+    continuous sweep, as a circle-following law produces, is one alteration;
+    a reversal starts a new one).  Its size is the net change over its steps.
 ``small_alterations``
-    Those of the alterations smaller than ``evaluation.small_alteration_deg``:
+    Those alterations smaller than ``evaluation.small_alteration_deg``:
     changes not "readily apparent" in the sense of COLREG rule 8.
 ``course_total_variation``
     ``sum |wrap(psi[k+1] - psi[k])|`` of the actual heading over the run (rad).
@@ -91,6 +93,27 @@ def _opt(x: Any) -> float | None:
     return None if x is None or (isinstance(x, float) and math.isnan(x)) else float(x)
 
 
+def course_alterations(psi_d: np.ndarray, avoiding: np.ndarray, tolerance: float) -> np.ndarray:
+    """Sizes (rad) of the distinct commanded course alterations while avoiding (see the module docstring)."""
+    if len(psi_d) < 2:
+        return np.zeros(0)
+    d = wrap_angle(np.diff(psi_d))
+    changing = avoiding[1:] & (np.abs(d) > tolerance)
+    sizes: list[float] = []
+    run, sign = 0.0, 0.0
+    for dk, ch in zip(d, changing):
+        s = math.copysign(1.0, dk)
+        if ch and run != 0.0 and s == sign:
+            run += dk
+            continue
+        if run != 0.0:
+            sizes.append(abs(run))
+        run, sign = (dk, s) if ch else (0.0, 0.0)
+    if run != 0.0:
+        sizes.append(abs(run))
+    return np.asarray(sizes)
+
+
 def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> Metrics:
     """Metrics of a run from its trajectory table ``df`` (layout of :mod:`usvlab.engine`)."""
     ev = scenario.evaluation
@@ -115,9 +138,8 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
     path_length = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
 
     avoiding = (df["mode"].astype(str) != PATH_FOLLOWING).to_numpy()
-    dpsi_d = np.abs(wrap_angle(np.diff(df["psi_d"].to_numpy()))) if len(df) > 1 else np.zeros(0)
-    alter = avoiding[1:] & (dpsi_d > math.radians(ev.alteration_tolerance_deg))
-    small = alter & (dpsi_d < math.radians(ev.small_alteration_deg))
+    sizes = course_alterations(df["psi_d"].to_numpy(), avoiding, math.radians(ev.alteration_tolerance_deg))
+    small = sizes < math.radians(ev.small_alteration_deg)
     tv = float(np.sum(np.abs(wrap_angle(np.diff(df["psi"].to_numpy()))))) if len(df) > 1 else 0.0
 
     onset = float(t[np.argmax(avoiding)]) if avoiding.any() else None
@@ -146,7 +168,7 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
         max_cross_track_error=float(xte.max()),
         final_cross_track_error=float(xte[-1]),
         path_length=path_length,
-        course_alterations=int(alter.sum()),
+        course_alterations=int(len(sizes)),
         small_alterations=int(small.sum()),
         course_total_variation=tv,
         avoidance_onset_time=onset,

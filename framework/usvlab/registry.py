@@ -115,8 +115,9 @@ class Registry:
         """Instantiate component ``name`` of ``family`` with validated ``params``."""
         return self.get(family, name)(params)
 
-    def closed_loop_rollout(self, plant: PlantModel, controller: Controller) -> Any:
-        return self.plugin_manager.hook.usvlab_closed_loop_rollout(plant=plant, controller=controller)
+    def closed_loop_rollout(self, plant: PlantModel, controller: Controller, integrator: str) -> Any:
+        """A compiled rollout for this plant/controller/integrator offered by a plugin, or ``None``."""
+        return self.plugin_manager.hook.usvlab_closed_loop_rollout(plant=plant, controller=controller, integrator=integrator)
 
 
 def _distribution_of(module_name: str, known: dict[str, tuple[str, str]], plugin_name: str) -> tuple[str, str]:

@@ -63,39 +63,38 @@ class Fossen3DOF(PlantModel):
         p = self.params
         self._M = np.array([[p.m11, 0.0, 0.0], [0.0, p.m22, p.m23], [0.0, p.m32, p.m33]])
         self._minv = np.linalg.inv(self._M)
+        # diagonal damping d_ii(nu) = d1 + d2 |nu_i| + d3 nu_i^2, positive for dissipation
+        self._d1 = -np.array([p.X_u1, p.Y_v1, p.N_r1])
+        self._d2 = -np.array([p.X_u2, p.Y_v2, p.N_r2])
+        self._d3 = -np.array([p.X_u3, p.Y_v3, p.N_r3])
+        self._m11, self._m22, self._m23 = p.m11, p.m22, p.m23
+        self._limits = (p.tau_u_max, p.tau_r_max)
 
     def mass_matrix(self) -> np.ndarray:
         return self._M.copy()
 
     def damping_coefficients(self, nu: np.ndarray) -> np.ndarray:
         """Diagonal of ``D(nu)`` (positive for dissipation), shape ``(n, 3)``."""
-        p = self.params
-        u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
-        out = np.empty_like(nu)
-        out[:, 0] = -(p.X_u1 + p.X_u2 * np.abs(u) + p.X_u3 * u * u)
-        out[:, 1] = -(p.Y_v1 + p.Y_v2 * np.abs(v) + p.Y_v3 * v * v)
-        out[:, 2] = -(p.N_r1 + p.N_r2 * np.abs(r) + p.N_r3 * r * r)
-        return out
+        return self._d1 + self._d2 * np.abs(nu) + self._d3 * nu * nu
 
     def hydrodynamic_forces(self, nu: np.ndarray) -> np.ndarray:
-        p = self.params
         u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
         f = self.damping_coefficients(nu) * nu
-        c13 = p.m22 * v + p.m23 * r
-        f[:, 0] += -c13 * r
-        f[:, 1] += p.m11 * u * r
-        f[:, 2] += c13 * u - p.m11 * u * v
+        c13 = self._m22 * v + self._m23 * r
+        f[:, 0] -= c13 * r
+        f[:, 1] += self._m11 * u * r
+        f[:, 2] += (c13 - self._m11 * v) * u
         return f
 
     def actuate(self, tau: np.ndarray) -> np.ndarray:
-        p = self.params
-        if p.tau_u_max is None and p.tau_r_max is None:
+        tu, tr = self._limits
+        if tu is None and tr is None:
             return tau
         tau = tau.copy()
-        if p.tau_u_max is not None:
-            np.clip(tau[:, 0], -p.tau_u_max, p.tau_u_max, out=tau[:, 0])
-        if p.tau_r_max is not None:
-            np.clip(tau[:, 2], -p.tau_r_max, p.tau_r_max, out=tau[:, 2])
+        if tu is not None:
+            np.clip(tau[:, 0], -tu, tu, out=tau[:, 0])
+        if tr is not None:
+            np.clip(tau[:, 2], -tr, tr, out=tau[:, 2])
         return tau
 
 

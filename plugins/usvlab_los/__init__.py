@@ -5,6 +5,7 @@ Registered as the guidance law ``los``.
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -72,7 +73,9 @@ class LOS(GuidanceLaw):
 
     def cross_track(self, eta: np.ndarray) -> tuple[float, np.ndarray]:
         """Path angle and signed cross-track error of the active leg for ``eta`` ``(n, 3)``."""
-        psi_p, _, e = leg_frame(self.route[self._k - 1], self.route[self._k], eta[:, :2])
+        a, b = self.route[self._k - 1], self.route[self._k]
+        psi_p = math.atan2(b[1] - a[1], b[0] - a[0])
+        e = -(eta[:, 0] - a[0]) * math.sin(psi_p) + (eta[:, 1] - a[1]) * math.cos(psi_p)
         return psi_p, e
 
     def guide(self, t, eta, nu):

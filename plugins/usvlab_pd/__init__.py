@@ -35,17 +35,31 @@ class PD(Controller):
     def bind(self, plant):
         super().bind(plant)
         M = plant.mass_matrix()
-        self._m11, self._m33 = float(M[0, 0]), float(M[2, 2])
+        p = self.params
+        self._ku = float(M[0, 0]) * p.K_pu
+        self._kpsi = float(M[2, 2]) * p.K_ppsi
+        self._kd = p.K_dpsi
 
     def control(self, eta, nu, speed, course, yaw_rate):
-        p = self.params
         tau = np.zeros_like(nu)
-        tau[:, 0] = self.plant.hydrodynamic_forces(nu)[:, 0] + self._m11 * p.K_pu * (speed - nu[:, 0])
+        tau[:, 0] = self.plant.hydrodynamic_forces(nu)[:, 0] + self._ku * (speed - nu[:, 0])
         heading_error = usvlab.wrap_angle(course - eta[:, 2])
-        tau[:, 2] = self._m33 * p.K_ppsi * (heading_error + p.K_dpsi * (yaw_rate - nu[:, 2]))
+        tau[:, 2] = self._kpsi * (heading_error + self._kd * (yaw_rate - nu[:, 2]))
         return tau
 
 
 @usvlab.hookimpl
 def usvlab_register_controllers(register):
     register(PD)
+
+
+@usvlab.hookimpl
+def usvlab_closed_loop_rollout(plant, controller, integrator):
+    """The compiled rollout of :mod:`usvlab_pd.rollout` for Fossen + PD with eq. (12)'s integrator."""
+    from usvlab_fossen import Fossen3DOF
+
+    if type(plant) is Fossen3DOF and type(controller) is PD and integrator == "semi_implicit_euler":
+        from .rollout import FossenPDRollout
+
+        return FossenPDRollout(plant, controller)
+    return None

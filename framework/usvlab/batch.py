@@ -1,0 +1,169 @@
+"""Many runs at once: policies compared on one scenario, scenario sets, failures recorded.
+
+Runs are independent processes' work (``concurrent.futures``); a run that
+fails (bad component parameters, a numerical blow-up) is recorded with its
+reason in the table and an ``error.txt`` in its folder, and the others go on.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import traceback
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import pandas as pd
+
+from .config import Scenario, apply_overrides, resolve_scenario
+from .errors import UsvlabError
+from .io import atomic_path, atomic_write_text
+
+#: Columns of the Markdown comparison table, in order (``metrics.csv`` holds every metric).
+TABLE_COLUMNS = [
+    ("scenario", "scenario"),
+    ("avoidance", "policy"),
+    ("status", "status"),
+    ("min_distance", "min dist [m]"),
+    ("safety_violated", "d_min violated"),
+    ("collided", "collided"),
+    ("avoidance_onset_time", "onset [s]"),
+    ("time_in_avoidance", "avoiding [s]"),
+    ("course_alterations", "alterations"),
+    ("small_alterations", "small"),
+    ("course_total_variation", "course TV [rad]"),
+    ("max_cross_track_error", "max abs(y_e) [m]"),
+    ("final_cross_track_error", "final abs(y_e) [m]"),
+    ("time_to_goal", "goal [s]"),
+    ("path_length", "path [m]"),
+]
+
+
+@dataclass
+class Outcome:
+    """One run of a batch: its metrics, or why it failed."""
+
+    scenario: str
+    avoidance: str
+    out_dir: Path
+    metrics: dict[str, Any] | None = None
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def _run_one(data: dict[str, Any], source: str, out_dir: str, figures: bool) -> tuple[dict[str, Any] | None, str | None]:
+    from .api import run
+
+    out = Path(out_dir)
+    try:
+        scenario = resolve_scenario(data, source=source)
+        result = run(scenario)
+        result.save(out, figures=figures)
+        return result.metrics.model_dump(mode="json"), None
+    except UsvlabError as exc:
+        msg = detail = str(exc)
+    except Exception as exc:  # a bug in a component must not take the batch down
+        msg = f"{type(exc).__name__}: {exc}"
+        detail = f"{msg}\n\n{traceback.format_exc()}"
+    atomic_write_text(out / "error.txt", detail + "\n")
+    return None, msg
+
+
+def run_policies(
+    scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True,
+    policy_overrides: dict[str, Sequence[str]] | None = None,
+) -> list[Outcome]:
+    """Run ``scenario`` once per avoidance policy, outputs in ``out_dir/<policy>``.
+
+    The scenario's own avoidance parameters are kept for the policy it names;
+    the others start from their defaults.  ``policy_overrides`` maps a policy
+    to extra ``dotted=value`` overrides.
+    """
+    tasks = []
+    base = scenario.model_dump(mode="json")
+    for pol in policies:
+        ov = [f"components.avoidance.kind={pol}"]
+        if scenario.components.avoidance.kind != pol:
+            ov.append("components.avoidance.params={}")
+        ov += list((policy_overrides or {}).get(pol, ()))
+        tasks.append((scenario.name, pol, apply_overrides(base, ov), Path(out_dir) / pol))
+    return _execute(tasks, jobs, figures)
+
+
+def _execute(tasks: list[tuple[str, str, dict[str, Any], Path]], jobs: int, figures: bool) -> list[Outcome]:
+    jobs = max(1, min(jobs, len(tasks)))
+    if jobs == 1:
+        results = [_run_one(data, f"{name} [{pol}]", str(out), figures) for name, pol, data, out in tasks]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(_run_one, data, f"{name} [{pol}]", str(out), figures) for name, pol, data, out in tasks]
+            results = [f.result() for f in futures]
+    return [Outcome(name, pol, out, m, err) for (name, pol, _, out), (m, err) in zip(tasks, results)]
+
+
+def default_jobs() -> int:
+    return max(1, min(os.cpu_count() or 1, 4))
+
+
+def metrics_frame(outcomes: Sequence[Outcome]) -> pd.DataFrame:
+    """One row per run with every metric (per-obstacle distances as ``min_distance.<name>``)."""
+    rows = []
+    for o in outcomes:
+        row: dict[str, Any] = {"scenario": o.scenario, "avoidance": o.avoidance}
+        if o.metrics is None:
+            row["status"] = f"failed: {o.error}"
+        else:
+            for k, v in o.metrics.items():
+                if k == "min_distance_by_obstacle":
+                    row.update({f"min_distance.{n}": d for n, d in v.items()})
+                elif k not in ("scenario", "avoidance"):
+                    row[k] = v
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def markdown_table(frame: pd.DataFrame) -> str:
+    """The comparison table of :data:`TABLE_COLUMNS` as Markdown."""
+    cols = [c for c, _ in TABLE_COLUMNS if c in frame.columns]
+    view = frame[cols].rename(columns=dict(TABLE_COLUMNS))
+
+    def fmt(v: Any) -> Any:
+        if isinstance(v, float):
+            return "-" if math.isnan(v) else f"{v:.2f}"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        return "-" if v is None else v
+
+    return view.map(fmt).to_markdown(index=False) + "\n"
+
+
+def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> tuple[Path, Path]:
+    """``<stem>.csv`` (every metric) and ``<stem>.md`` (the comparison table), atomically."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out_dir / f"{stem}.csv") as tmp:
+        frame.to_csv(tmp, index=False)
+    md = atomic_write_text(out_dir / f"{stem}.md", markdown_table(frame))
+    return out_dir / f"{stem}.csv", md
+
+
+def compare(
+    scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True
+) -> tuple[list[Outcome], pd.DataFrame]:
+    """Run the policies, write every run, the comparison tables and the overlaid figures."""
+    out_dir = Path(out_dir)
+    outcomes = run_policies(scenario, policies, out_dir, jobs=jobs, figures=figures)
+    frame = metrics_frame(outcomes)
+    write_tables(frame, out_dir)
+    ok = [o for o in outcomes if o.ok]
+    if figures and ok:
+        from .plotting import save_run_figures
+
+        runs = [(o.avoidance, pd.read_parquet(o.out_dir / "trajectory.parquet")) for o in ok]
+        save_run_figures(runs, scenario, out_dir)
+    return outcomes, frame

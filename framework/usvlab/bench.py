@@ -1,0 +1,126 @@
+"""Benchmarks of the hot paths (``usvlab bench``); figures only, never asserted by tests.
+
+* ``pvo_candidate_steps_per_s``: the compiled closed-loop rollout on the
+  default PVO grid (17 speeds x 91 courses), one core;
+* ``pvo_reference_candidate_steps_per_s``: the numpy reference rollout
+  through the component batch interfaces, same inputs;
+* ``pvo_decision_ms``: one PVO decision (default grid, compiled kernels) with
+  1, 4, 16 and 64 obstacles on collision courses, median; with the
+  exhaustive search in ``pvo_decision_exhaustive_ms``;
+* ``realtime_factor_multi_vessel``: simulated seconds per wall second of the
+  whole closed loop with ``pvo`` on the Table 4 scenario (default settings);
+  other policies in ``realtime_factor_multi_vessel_by_policy``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import statistics
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from .components import AvoidanceContext, GuidanceCommand, Obstacles
+from .integrators import semi_implicit_euler
+from .kinematics import course_velocity
+from .registry import Registry, default_registry
+from .rollout import reference_rollout
+
+
+def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[float, Any]:
+    """Median seconds per call over repetitions lasting at least ``min_time``."""
+    times, out = [], None
+    t_end = time.perf_counter() + min_time
+    while len(times) < min_reps or time.perf_counter() < t_end:
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def _policy(registry: Registry, name: str, **params: Any):
+    plant = registry.make("plant", "fossen3dof")
+    ctl = registry.make("controller", "pd")
+    ctl.bind(plant)
+    pol = registry.make("avoidance", name, params)
+    fast = registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
+    step = lambda e, n, tau, h=0.1: semi_implicit_euler(plant, e, n, tau, h)  # noqa: E731
+    pol.reset(AvoidanceContext(plant, ctl, step, 0.1, 8.0, np.random.default_rng(0),
+                               {"closed_loop_rollout": fast} if fast else {}))
+    return plant, ctl, pol, fast, step
+
+
+def crossing_traffic(m: int, rng: np.random.Generator) -> Obstacles:
+    """``m`` obstacles on collision courses with a ship at the origin heading north at 4 m/s."""
+    own_v = np.array([4.0, 0.0])
+    t_hit = rng.uniform(15.0, 45.0, m)
+    meet = own_v[None, :] * t_hit[:, None] + rng.normal(0.0, 5.0, (m, 2))
+    course = rng.uniform(-math.pi, math.pi, m)
+    speed = rng.uniform(1.0, 5.0, m)
+    vel = course_velocity(speed, course)
+    pos = meet - vel * t_hit[:, None]
+    return Obstacles(tuple(f"OB{i}" for i in range(m)), pos, vel, np.full(m, 8.0))
+
+
+def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dict[str, Any]:
+    """Measure and return the figures described in the module docstring."""
+    registry = registry or default_registry()
+    min_time = 0.2 if quick else 1.0
+    plant, ctl, pvo, fast, step = _policy(registry, "pvo")
+    eta0, nu0 = np.array([0.0, 0.0, 0.3]), np.array([4.0, 0.1, 0.02])
+    speeds = pvo.grid_speeds
+    courses = eta0[2] + pvo.grid_offsets
+    tol, cap = math.radians(1.0), 150
+    out: dict[str, Any] = {"grid_candidates": int(len(speeds))}
+
+    if fast is not None:
+        fast(eta0, nu0, speeds, courses, 0.1, tol, cap)  # compile / load the cache
+        sec, res = _timeit(lambda: fast(eta0, nu0, speeds, courses, 0.1, tol, cap), min_time)
+        out["pvo_candidate_steps_per_s"] = res.steps / sec
+        out["pvo_rollout_ms"] = 1e3 * sec
+        out["candidate_steps_per_rollout"] = res.steps
+    ref_step = lambda e, n, tau: semi_implicit_euler(plant, e, n, tau, 0.1)  # noqa: E731
+    sec, res = _timeit(lambda: reference_rollout(ctl, ref_step, eta0, nu0, speeds, courses, 0.1, tol, cap), min_time, 2)
+    out["pvo_reference_candidate_steps_per_s"] = res.steps / sec
+    if "pvo_candidate_steps_per_s" in out:
+        out["compiled_speedup"] = out["pvo_candidate_steps_per_s"] / out["pvo_reference_candidate_steps_per_s"]
+
+    _, _, pvo_ex, _, _ = _policy(registry, "pvo", exhaustive_search=True)
+    rng = np.random.default_rng(1)
+    own_eta, own_nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    cmd = GuidanceCommand(np.array([4.0]), np.array([0.0]), np.zeros(1), np.zeros(1))
+    out["pvo_decision_ms"], out["pvo_decision_exhaustive_ms"], out["pvo_decision_mode"] = {}, {}, {}
+    for m in (1, 4, 16, 64):
+        obs = crossing_traffic(m, rng)
+        for pol, key in ((pvo, "pvo_decision_ms"), (pvo_ex, "pvo_decision_exhaustive_ms")):
+            pol.decide(0.0, own_eta, own_nu, obs, cmd)
+            sec, dec = _timeit(lambda: pol.decide(0.0, own_eta, own_nu, obs, cmd), min_time / 2)
+            out[key][str(m)] = 1e3 * sec
+        out["pvo_decision_mode"][str(m)] = dec.mode
+
+    from .api import run
+    from .templates import template_path
+
+    rtf: dict[str, float] = {}
+    for name in ("pvo", "vo", "sbg_srf", "none"):
+        if quick and name != "pvo":
+            continue
+        overrides = [f"components.avoidance.kind={name}"] + ([] if name == "pvo" else ["components.avoidance.params={}"])
+        run(template_path("paper/multi_vessel"), overrides, registry=registry)  # warm-up
+        vals = []
+        for _ in range(1 if quick else 3):
+            m_ = run(template_path("paper/multi_vessel"), overrides, registry=registry).metrics
+            vals.append(m_.sim_time / m_.wall_time)
+        rtf[name] = statistics.median(vals)
+    out["realtime_factor_multi_vessel"] = rtf["pvo"]
+    out["realtime_factor_multi_vessel_by_policy"] = rtf
+    import numba
+
+    out["machine"] = {
+        "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
+        "cpu_count": os.cpu_count(), "processor": platform.machine(), "numba_threads": numba.get_num_threads(),
+    }
+    return out

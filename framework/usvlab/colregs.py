@@ -1,0 +1,72 @@
+"""Encounter classification under COLREG rules 13-15 (sectors configurable).
+
+Defaults (``CONVENTIONS.md``):
+
+* head-on: target within ``head_on_bow_deg`` (10 deg) of own bow and the
+  course difference within ``180 +- head_on_course_deg`` (10 deg);
+* overtaking: own ship more than 22.5 deg abaft the target's beam (relative
+  bearing of own ship from the target in ``[112.5, 247.5]`` deg) and closing;
+* overtaken: the mirror case, target abaft own beam and closing;
+* crossing: otherwise; give-way with the target on own starboard side
+  (relative bearing in ``(0, 112.5)`` deg), stand-on with it to port.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from .kinematics import relative_bearing, wrap_angle
+
+
+class Encounter(enum.IntEnum):
+    HEAD_ON = 0
+    OVERTAKING = 1
+    OVERTAKEN = 2
+    CROSSING_GIVE_WAY = 3
+    CROSSING_STAND_ON = 4
+
+    @property
+    def label(self) -> str:
+        return self.name.lower()
+
+
+class EncounterSectors(BaseModel):
+    """Angular sectors of the classification, in degrees."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    head_on_bow_deg: float = Field(10.0, ge=0, le=90, description="target within this angle of own bow (deg)")
+    head_on_course_deg: float = Field(10.0, ge=0, le=90, description="course difference within 180 +- this (deg)")
+    stern_sector_deg: float = Field(112.5, gt=90, lt=180, description="abaft the beam starts at this relative bearing (deg)")
+
+
+def classify(
+    p_a: ArrayLike, psi_a: float, v_a: ArrayLike, p_b: ArrayLike, psi_b: ArrayLike, v_b: ArrayLike,
+    sectors: EncounterSectors | None = None,
+) -> NDArray[np.int8]:
+    """Encounter type of own ship A with each target B (``p_b`` shape ``(m, 2)``); returns ``(m,)`` codes.
+
+    ``psi`` are headings (rad), ``v`` NED velocities (m/s).
+    """
+    s = sectors or EncounterSectors()
+    p_a = np.asarray(p_a, dtype=float)
+    p_b = np.atleast_2d(np.asarray(p_b, dtype=float))
+    psi_b = np.atleast_1d(np.asarray(psi_b, dtype=float))
+    v_b = np.atleast_2d(np.asarray(v_b, dtype=float))
+    bearing_a = np.degrees(np.atleast_1d(relative_bearing(p_a, psi_a, p_b)))  # B seen from A
+    bearing_b = np.degrees(np.atleast_1d(relative_bearing(p_b, psi_b, p_a)))  # A seen from B
+    course_diff = np.degrees(np.abs(np.atleast_1d(wrap_angle(psi_a - psi_b))))
+    dp = p_b - p_a
+    closing = np.einsum("ij,ij->i", dp, np.asarray(v_a, dtype=float)[None, :] - v_b) > 0.0
+    stern_lo, stern_hi = s.stern_sector_deg, 360.0 - s.stern_sector_deg
+
+    out = np.where((bearing_a > 0.0) & (bearing_a < stern_lo), Encounter.CROSSING_GIVE_WAY, Encounter.CROSSING_STAND_ON)
+    out = np.where((bearing_a >= stern_lo) & (bearing_a <= stern_hi) & closing, Encounter.OVERTAKEN, out)
+    out = np.where((bearing_b >= stern_lo) & (bearing_b <= stern_hi) & closing, Encounter.OVERTAKING, out)
+    ahead = (bearing_a <= s.head_on_bow_deg) | (bearing_a >= 360.0 - s.head_on_bow_deg)
+    out = np.where(ahead & (course_diff >= 180.0 - s.head_on_course_deg), Encounter.HEAD_ON, out)
+    return out.astype(np.int8)

@@ -1,0 +1,100 @@
+"""Compiled (numba) versions of the per-candidate screening of the VO search.
+
+Each kernel computes exactly what the numpy functions of :mod:`usvlab.cpa`
+and :mod:`usvlab.velocity_obstacle` compute, fused into one pass over
+candidates x obstacles; the tests check them against the numpy reference.
+Compilation is cached on disk.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .cpa import EPS_SPEED
+
+
+@numba.njit(cache=True, nogil=True)
+def screen_candidates(p_i, v_i, t_i, p_b, v_b, d_min, t_max, risk_out, future_out):
+    """Eqs. (14)-(15) from predicted states, reduced over obstacles.
+
+    ``risk_out[i]``: some obstacle, moved linearly to ``t_i[i]``, is within
+    ``d_min`` of ``p_i[i]`` or in collision risk by CPA.  ``future_out[i]``:
+    the smallest future closest approach over obstacles.
+    """
+    n, m = p_i.shape[0], p_b.shape[0]
+    eps2 = EPS_SPEED * EPS_SPEED
+    for i in range(n):
+        risk = False
+        future = math.inf
+        for j in range(m):
+            bx = p_b[j, 0] + v_b[j, 0] * t_i[i]
+            by = p_b[j, 1] + v_b[j, 1] * t_i[i]
+            dx, dy = bx - p_i[i, 0], by - p_i[i, 1]
+            wx, wy = v_i[i, 0] - v_b[j, 0], v_i[i, 1] - v_b[j, 1]
+            dist = math.hypot(dx, dy)
+            w2 = wx * wx + wy * wy
+            t = (dx * wx + dy * wy) / w2 if w2 > eps2 else 0.0
+            d = math.hypot(wx * t - dx, wy * t - dy)
+            if dist <= d_min or (t >= 0.0 and t <= t_max and d <= d_min):
+                risk = True
+            f = d if t > 0.0 else dist
+            if f < future:
+                future = f
+        risk_out[i] = risk
+        future_out[i] = future
+
+
+@numba.njit(cache=True, nogil=True)
+def outside_tvo(p_a, v, p_b, v_b, radius, horizon, restricted, free_out):
+    """Candidates outside the (truncated) TVO and, for ``restricted`` obstacles, not in ``V2``.
+
+    Same rules as :func:`usvlab.velocity_obstacle.in_velocity_obstacle` and
+    :func:`usvlab.velocity_obstacle.partition`.
+    """
+    n, m = v.shape[0], p_b.shape[0]
+    eps2 = EPS_SPEED * EPS_SPEED
+    finite = horizon < math.inf
+    for i in range(n):
+        ok = True
+        for j in range(m):
+            dx, dy = p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1]
+            wx, wy = v[i, 0] - v_b[j, 0], v[i, 1] - v_b[j, 1]
+            if math.hypot(dx, dy) < radius:
+                ok = False
+                break
+            w2 = wx * wx + wy * wy
+            along = dx * wx + dy * wy
+            t = along / w2 if w2 > eps2 else 0.0
+            d = math.hypot(wx * t - dx, wy * t - dy)
+            hit = t > 0.0 and d < radius
+            if hit and finite and t > horizon:
+                hit = math.hypot(wx * horizon - dx, wy * horizon - dy) < radius
+            if hit:
+                ok = False
+                break
+            if restricted[j] and along >= 0.0 and dx * wy - dy * wx <= 0.0:
+                ok = False  # V2: closing and passing with the obstacle to starboard
+                break
+        free_out[i] = ok
+
+
+def screen(p_i, v_i, t_i, p_b, v_b, d_min, t_max):
+    """Wrapper: ``(risk (n,), future (n,))``."""
+    n = len(p_i)
+    risk, future = np.empty(n, dtype=np.bool_), np.empty(n)
+    screen_candidates(np.ascontiguousarray(p_i, dtype=float), np.ascontiguousarray(v_i, dtype=float),
+                      np.ascontiguousarray(t_i, dtype=float), np.ascontiguousarray(p_b, dtype=float),
+                      np.ascontiguousarray(v_b, dtype=float), float(d_min), float(t_max), risk, future)
+    return risk, future
+
+
+def free_velocities(p_a, v, p_b, v_b, radius, horizon, restricted):
+    """Wrapper: boolean ``(n,)``, True outside the TVO and COLREG-compliant."""
+    out = np.empty(len(v), dtype=np.bool_)
+    outside_tvo(np.ascontiguousarray(p_a, dtype=float), np.ascontiguousarray(v, dtype=float),
+                np.ascontiguousarray(p_b, dtype=float), np.ascontiguousarray(v_b, dtype=float),
+                float(radius), float(horizon), np.ascontiguousarray(restricted, dtype=np.bool_), out)
+    return out

@@ -1,0 +1,123 @@
+"""Compiled closed-loop rollout of the PD controller (eq. 19) on the Fossen plant (eq. 1).
+
+The hot path of the PVO search: one candidate after the other, each
+integrated with the semi-implicit Euler of eq. (12) until its heading error
+falls below the tolerance.  It computes exactly what
+:func:`usvlab.rollout.reference_rollout` computes through the component
+interfaces, with the arithmetic fused and compiled by numba (the
+compilation is cached on disk).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from usvlab.rollout import RolloutResult
+
+# coefficient vector layout
+(M11, M22, M23, M32, M33, XU1, XU2, XU3, YV1, YV2, YV3, NR1, NR2, NR3, TAU_U_MAX, TAU_R_MAX, KPU, KPPSI, KDPSI) = range(19)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _wrap(a):
+    # heading differences stay within a few turns: shift instead of a modulo
+    while a > math.pi:
+        a -= 2.0 * math.pi
+    while a <= -math.pi:
+        a += 2.0 * math.pi
+    return a
+
+
+# Taylor coefficients of sin and cos
+_S3, _S5, _S7, _S9, _S11 = (-1.0) / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800
+_C2, _C4, _C6, _C8, _C10, _C12 = -0.5, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 / 3628800, 1.0 / 479001600
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _rotate(c, s, d, psi):
+    """cos and sin of ``psi = psi_old + d`` from those of ``psi_old``.
+
+    For ``|d| <= 0.2`` rad the Taylor series below are exact to double
+    precision (truncation below 1e-15), which saves two transcendental calls
+    per step; larger increments fall back to ``cos``/``sin``.
+    """
+    if abs(d) > 0.2:
+        return math.cos(psi), math.sin(psi)
+    d2 = d * d
+    sd = d * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * (_S9 + d2 * _S11)))))
+    cd = 1.0 + d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * (_C10 + d2 * _C12)))))
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract", "nsz", "arcp"})
+def _rollout(eta0, nu0, speeds, courses, dt, tol, max_steps, c, t_out, eta_out, nu_out):
+    m11, m22, m23, m32, m33 = c[M11], c[M22], c[M23], c[M32], c[M33]
+    det = m22 * m33 - m23 * m32
+    inv_m11 = 1.0 / m11
+    i22, i23, i32, i33 = m33 / det, -m23 / det, -m32 / det, m22 / det
+    kp_u, kp_psi, kd_psi = c[KPU], c[KPPSI], c[KDPSI]
+    tu_max, tr_max = c[TAU_U_MAX], c[TAU_R_MAX]
+    total = 0
+    for i in range(speeds.shape[0]):
+        x, y, psi = eta0[0], eta0[1], eta0[2]
+        u, v, r = nu0[0], nu0[1], nu0[2]
+        ud, psid = speeds[i], courses[i]
+        k = 0
+        e = _wrap(psid - psi)
+        cp, sp = math.cos(psi), math.sin(psi)
+        while k < max_steps and abs(e) >= tol:
+            au, av, ar = abs(u), abs(v), abs(r)
+            d11 = -(c[XU1] + c[XU2] * au + c[XU3] * u * u)
+            d22 = -(c[YV1] + c[YV2] * av + c[YV3] * v * v)
+            d33 = -(c[NR1] + c[NR2] * ar + c[NR3] * r * r)
+            c13 = m22 * v + m23 * r
+            h_u = d11 * u - c13 * r
+            h_v = d22 * v + m11 * u * r
+            h_r = d33 * r + c13 * u - m11 * u * v
+            # controller, eq. (19)
+            tau_u = h_u + m11 * kp_u * (ud - u)
+            tau_r = m33 * kp_psi * (e + kd_psi * (0.0 - r))
+            tau_u = min(max(tau_u, -tu_max), tu_max)
+            tau_r = min(max(tau_r, -tr_max), tr_max)
+            # plant, eq. (11); semi-implicit Euler, eq. (12)
+            f_v = 0.0 - h_v
+            f_r = tau_r - h_r
+            u = u + dt * (tau_u - h_u) * inv_m11
+            v = v + dt * (i22 * f_v + i23 * f_r)
+            r = r + dt * (i32 * f_v + i33 * f_r)
+            x = x + dt * (cp * u - sp * v)
+            y = y + dt * (sp * u + cp * v)
+            dpsi = dt * r
+            psi = psi + dpsi
+            cp, sp = _rotate(cp, sp, dpsi, psi)
+            k += 1
+            e = _wrap(psid - psi)
+        total += k
+        t_out[i] = k * dt
+        eta_out[i, 0], eta_out[i, 1], eta_out[i, 2] = x, y, psi
+        nu_out[i, 0], nu_out[i, 1], nu_out[i, 2] = u, v, r
+    return total
+
+
+class FossenPDRollout:
+    """:class:`usvlab.rollout.ClosedLoopRollout` for ``fossen3dof`` + ``pd`` + semi-implicit Euler."""
+
+    def __init__(self, plant, controller):
+        p, g = plant.params, controller.params
+        inf = np.inf
+        self.coefficients = np.array([
+            p.m11, p.m22, p.m23, p.m32, p.m33, p.X_u1, p.X_u2, p.X_u3, p.Y_v1, p.Y_v2, p.Y_v3,
+            p.N_r1, p.N_r2, p.N_r3, inf if p.tau_u_max is None else p.tau_u_max,
+            inf if p.tau_r_max is None else p.tau_r_max, g.K_pu, g.K_ppsi, g.K_dpsi,
+        ])
+
+    def __call__(self, eta0, nu0, speeds, courses, dt, tolerance, max_steps):
+        n = len(speeds)
+        t, eta, nu = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
+        steps = _rollout(np.ascontiguousarray(eta0, dtype=float), np.ascontiguousarray(nu0, dtype=float),
+                         np.ascontiguousarray(speeds, dtype=float), np.ascontiguousarray(courses, dtype=float),
+                         float(dt), float(tolerance), int(max_steps), self.coefficients, t, eta, nu)
+        return RolloutResult(t, eta, nu, int(steps))
