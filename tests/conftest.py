@@ -27,6 +27,12 @@ def registry():
     return make_registry()
 
 
+@pytest.fixture(scope="session")
+def shared_registry():
+    """One registry for read-only use across tests (hypothesis tests cannot take function-scoped fixtures)."""
+    return make_registry()
+
+
 @pytest.fixture
 def crossing_dict() -> dict:
     return {

@@ -153,11 +153,12 @@ def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> t
 
 
 def compare(
-    scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True
+    scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True,
+    policy_overrides: dict[str, Sequence[str]] | None = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Run the policies, write every run, the comparison tables and the overlaid figures."""
     out_dir = Path(out_dir)
-    outcomes = run_policies(scenario, policies, out_dir, jobs=jobs, figures=figures)
+    outcomes = run_policies(scenario, policies, out_dir, jobs=jobs, figures=figures, policy_overrides=policy_overrides)
     frame = metrics_frame(outcomes)
     write_tables(frame, out_dir)
     ok = [o for o in outcomes if o.ok]

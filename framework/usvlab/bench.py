@@ -1,7 +1,7 @@
 """Benchmarks of the hot paths (``usvlab bench``); figures only, never asserted by tests.
 
 * ``pvo_candidate_steps_per_s``: the compiled closed-loop rollout on the
-  default PVO grid (17 speeds x 91 courses), one core;
+  default PVO grid (17 speeds x 89 courses), one core;
 * ``pvo_reference_candidate_steps_per_s``: the numpy reference rollout
   through the component batch interfaces, same inputs;
 * ``pvo_decision_ms``: one PVO decision (default grid, compiled kernels) with

@@ -1,0 +1,71 @@
+"""Batches: policies compared on a scenario, failures recorded, the compare/paper/bench commands."""
+
+import json
+import subprocess
+
+import pandas as pd
+
+from conftest import SCENARIOS
+from usvlab.batch import compare, markdown_table, metrics_frame
+from usvlab.config import load_scenario
+
+HEAD_ON = SCENARIOS / "paper" / "head_on.yaml"
+
+
+def test_batch_survives_a_failing_run_and_records_why(tmp_path):
+    sc = load_scenario(HEAD_ON, ["duration=30"])
+    outcomes, frame = compare(sc, ["pvo", "vo", "none"], tmp_path, jobs=1, figures=False,
+                              policy_overrides={"vo": ["components.controller.params.K_ppsi=400"]})
+    by = {o.avoidance: o for o in outcomes}
+    assert by["pvo"].ok and by["none"].ok and not by["vo"].ok
+    assert "diverged" in by["vo"].error and "plant" in by["vo"].error
+    assert "diverged" in (tmp_path / "vo" / "error.txt").read_text()
+    assert not (tmp_path / "vo" / "metrics.json").exists()
+    assert (tmp_path / "pvo" / "metrics.json").exists()
+    table = (tmp_path / "metrics.md").read_text()
+    assert "failed: simulation stopped" in table and "| pvo" in table
+    csv = pd.read_csv(tmp_path / "metrics.csv")
+    assert list(csv["avoidance"]) == ["pvo", "vo", "none"]
+    assert csv.loc[csv["avoidance"] == "none", "collided"].item()
+    assert "min_distance.OV" in csv.columns
+
+
+def test_parallel_batch_gives_the_same_metrics_as_serial(tmp_path):
+    sc = load_scenario(HEAD_ON, ["duration=40"])
+    _, serial = compare(sc, ["pvo", "sbg_srf"], tmp_path / "a", jobs=1, figures=False)
+    _, par = compare(sc, ["pvo", "sbg_srf"], tmp_path / "b", jobs=2, figures=False)
+    cols = [c for c in serial.columns if c != "wall_time"]
+    pd.testing.assert_frame_equal(serial[cols], par[cols])
+
+
+def test_markdown_table_formats_values():
+    frame = metrics_frame([])
+    assert markdown_table(pd.DataFrame({"scenario": ["s"], "avoidance": ["pvo"], "status": ["ok"], "min_distance": [19.756],
+                                        "collided": [False]})).count("19.76") == 1
+    assert frame.empty
+
+
+def test_compare_command(usvlab_cmd, tmp_path):
+    out = tmp_path / "cmp"
+    p = subprocess.run([*usvlab_cmd, "compare", str(HEAD_ON), "--avoidance", "pvo,vo", "--out", str(out), "--jobs", "2",
+                        "--set", "duration=40"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "| head_on" in p.stdout and "pvo" in p.stdout
+    for f in ("metrics.md", "metrics.csv", "trajectory.png", "distance_xte.png", "course_speed.png"):
+        assert (out / f).exists()
+    for pol in ("pvo", "vo"):
+        assert json.loads((out / pol / "metrics.json").read_text())["avoidance"] == pol
+    bad = subprocess.run([*usvlab_cmd, "compare", str(HEAD_ON), "--avoidance", "pvo,ov"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "Did you mean 'vo'" in bad.stderr
+
+
+def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
+    p = subprocess.run([*usvlab_cmd, "bench", "--quick", "--output", str(tmp_path / "b.json")], capture_output=True,
+                       text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    figures = json.loads(p.stdout)
+    assert figures == json.loads((tmp_path / "b.json").read_text())
+    for key in ("pvo_candidate_steps_per_s", "pvo_reference_candidate_steps_per_s", "realtime_factor_multi_vessel"):
+        assert figures[key] > 0
+    assert set(figures["pvo_decision_ms"]) == {"1", "4", "16", "64"}
+    assert figures["grid_candidates"] == 17 * 89  # [0, 8] m/s every 0.5, psi +- 1.57 rad every 2 deg

@@ -1,0 +1,135 @@
+"""Properties of CPA (eq. 4), risk (eq. 5) and the velocity obstacle (eqs. 6-9)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from usvlab.cpa import collision_risk, cpa
+from usvlab.velocity_obstacle import (
+    V1_MOVING_AWAY, V2_PASS_B_TO_STARBOARD, V3_PASS_B_TO_PORT, domain_radius_b, in_total_velocity_obstacle,
+    in_velocity_obstacle, partition,
+)
+
+coord = st.floats(-500, 500, allow_nan=False)
+vel = st.floats(-10, 10, allow_nan=False)
+points = st.tuples(coord, coord).map(np.array)
+vels = st.tuples(vel, vel).map(np.array)
+angles = st.floats(-math.pi, math.pi)
+
+
+def rot(theta):
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def brute_force_min_distance(pa, va, pb, vb, t_end=400.0, n=200001):
+    t = np.linspace(0.0, t_end, n)
+    d = (pa - pb)[None, :] + (va - vb)[None, :] * t[:, None]
+    return np.hypot(d[:, 0], d[:, 1]).min()
+
+
+@given(points, vels, points, vels, st.floats(5.0, 60.0))
+def test_vo_proposition(pa, va, pb, vb, radius):
+    """Outside VO_A|B: future d_CPA >= r_A + r_B; inside: d_CPA < r_A + r_B with t_CPA >= 0."""
+    assume(np.hypot(*(pb - pa)) > radius)  # A starts outside the position obstacle
+    t, d = cpa(pa, va, pb, vb, future_only=True)
+    inside = bool(in_velocity_obstacle(pa, va, pb, vb, radius))
+    if inside:
+        assert d < radius and t >= 0.0
+    else:
+        assert d >= radius - 1e-9
+    # the ray geometry agrees with a brute-force search along the future trajectories
+    assume(abs(d - radius) > 1e-3 * radius and t < 300.0)
+    brute = brute_force_min_distance(pa, va, pb, vb)
+    assert (brute < radius) == inside
+
+
+@given(points, vels, points, vels)
+def test_cpa_matches_eq4_and_is_the_minimum(pa, va, pb, vb):
+    dv = va - vb
+    assume(np.hypot(*dv) > 1e-3)
+    t, d = cpa(pa, va, pb, vb)
+    assert math.isclose(t, float((pb - pa) @ dv / (dv @ dv)), rel_tol=1e-9, abs_tol=1e-9)
+    assert math.isclose(d, float(np.hypot(*((pa + va * t) - (pb + vb * t)))), rel_tol=1e-9, abs_tol=1e-6)
+    for dt in (-1.0, 1.0):  # nothing is closer than the CPA
+        q = (pa + va * (t + dt)) - (pb + vb * (t + dt))
+        assert np.hypot(*q) >= d - 1e-9
+
+
+@given(points, vels, points, vels, points, angles)
+def test_cpa_invariant_under_translation_and_rotation(pa, va, pb, vb, shift, theta):
+    R = rot(theta)
+    t0, d0 = cpa(pa, va, pb, vb)
+    t1, d1 = cpa(R @ pa + shift, R @ va, R @ pb + shift, R @ vb)
+    assert math.isclose(t0, t1, rel_tol=1e-6, abs_tol=1e-6)
+    assert math.isclose(d0, d1, rel_tol=1e-6, abs_tol=1e-6)
+
+
+@given(points, vels, points, vels)
+def test_cpa_symmetric_in_a_and_b(pa, va, pb, vb):
+    t0, d0 = cpa(pa, va, pb, vb)
+    t1, d1 = cpa(pb, vb, pa, va)
+    assert math.isclose(t0, t1, rel_tol=1e-9, abs_tol=1e-9)
+    assert math.isclose(d0, d1, rel_tol=1e-9, abs_tol=1e-9)
+
+
+@given(points, vels, points)
+def test_equal_velocities_give_present_distance(pa, v, pb):
+    t, d = cpa(pa, v, pb, v)
+    assert t == 0.0
+    assert math.isclose(d, float(np.hypot(*(pb - pa))), rel_tol=1e-12, abs_tol=1e-12)
+
+
+def test_risk_condition_eq5():
+    assert collision_risk(10.0, 5.0, 50.0, 20.0)
+    assert not collision_risk(-1.0, 5.0, 50.0, 20.0)  # already past the CPA
+    assert not collision_risk(60.0, 5.0, 50.0, 20.0)  # too far in the future
+    assert not collision_risk(10.0, 25.0, 50.0, 20.0)  # passes clear
+    assert domain_radius_b(20.0, 8.0) == 12.0  # eq. (6) with Table 2: r_A + r_B = d_min
+
+
+@given(points, vels, points, vels, st.floats(5.0, 40.0), st.floats(5.0, 100.0))
+def test_truncated_vo_is_subset_and_matches_risk_horizon(pa, va, pb, vb, radius, horizon):
+    assume(np.hypot(*(pb - pa)) > radius)
+    full = bool(in_velocity_obstacle(pa, va, pb, vb, radius))
+    trunc = bool(in_velocity_obstacle(pa, va, pb, vb, radius, horizon))
+    assert not trunc or full
+    t, d = cpa(pa, va, pb, vb)
+    if full and t <= horizon:
+        assert trunc
+
+
+@given(st.lists(st.tuples(points, vels), min_size=1, max_size=5), st.lists(vels, min_size=1, max_size=20))
+def test_tvo_is_the_union(obstacles, candidates):
+    pa = np.zeros(2)
+    pb = np.array([o[0] for o in obstacles])
+    vb = np.array([o[1] for o in obstacles])
+    va = np.array(candidates)
+    tvo = in_total_velocity_obstacle(pa, va, pb, vb, 20.0)
+    for i, v in enumerate(va):
+        assert tvo[i] == any(bool(in_velocity_obstacle(pa, v, pb[j], vb[j], 20.0)) for j in range(len(pb)))
+
+
+def test_partition_of_a_head_on_encounter():
+    # own ship at the origin heading north, target 200 m ahead heading south
+    pa, pb, vb = np.zeros(2), np.array([200.0, 0.0]), np.array([-3.0, 0.0])
+    starboard = np.array([4 * math.cos(0.5), 4 * math.sin(0.5)])   # turned to starboard (east)
+    port = np.array([4 * math.cos(-0.5), 4 * math.sin(-0.5)])
+    away = np.array([-4.0, 0.0])
+    assert partition(pa, starboard, pb, vb) == V3_PASS_B_TO_PORT
+    assert partition(pa, port, pb, vb) == V2_PASS_B_TO_STARBOARD
+    assert partition(pa, away, pb, np.zeros(2)) == V1_MOVING_AWAY
+    assert in_velocity_obstacle(pa, np.array([4.0, 0.0]), pb, vb, 20.0)
+    assert not in_velocity_obstacle(pa, starboard, pb, vb, 20.0)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1.0, -2.5])
+def test_partition_rotates_with_the_scene(theta):
+    R = rot(theta)
+    pa, pb, vb = np.zeros(2), np.array([150.0, 40.0]), np.array([-2.0, 1.0])
+    vs = [np.array([4 * math.cos(a), 4 * math.sin(a)]) for a in np.linspace(-math.pi, math.pi, 25)]
+    for v in vs:
+        assert partition(pa, v, pb, vb) == partition(R @ pa, R @ v, R @ pb, R @ vb)

@@ -1,0 +1,88 @@
+"""Closed-loop reproduction of the paper's experiments (Tables 3-4, Figs. 14-18).
+
+Each test states what this implementation does; where that differs from the
+paper, the README's "Reproducing the paper" section explains it with figures.
+"""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import usvlab
+from conftest import SCENARIOS
+
+SCENARIO_NAMES = ["head_on", "overtaking", "crossing", "multi_vessel"]
+D_MIN = 20.0
+
+
+def run(name, policy, *extra):
+    ov = [f"components.avoidance.kind={policy}", "engine.stop_at_goal=false", "duration=100"]
+    if policy != "pvo":
+        ov.append("components.avoidance.params={}")
+    return usvlab.run(SCENARIOS / "paper" / f"{name}.yaml", ov + list(extra))
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {(s, p): run(s, p) for s in SCENARIO_NAMES for p in ("pvo", "vo", "sbg_srf")}
+
+
+@pytest.mark.parametrize("name", SCENARIO_NAMES)
+def test_pvo_keeps_clear_of_every_obstacle(results, name):
+    m = results[name, "pvo"].metrics
+    assert not m.collided
+    # within 1.5 % of d_min everywhere (the d_min line is touched after the return to the path, see README)
+    assert m.min_distance >= 0.985 * D_MIN
+    assert m.min_distance >= results[name, "vo"].metrics.min_distance
+
+
+@pytest.mark.parametrize("name", SCENARIO_NAMES)
+def test_pvo_returns_to_the_path(results, name):
+    r = results[name, "pvo"]
+    m = r.metrics
+    assert m.max_cross_track_error > 10.0  # it did leave the path to avoid
+    assert m.final_cross_track_error < 0.5
+    assert m.path_recovery_time is not None
+    last_avoid = r.trajectory.index[r.trajectory["mode"].astype(str) != "path_following"].max()
+    assert (r.trajectory.loc[last_avoid + 1 :, "mode"].astype(str) == "path_following").all()
+
+
+@pytest.mark.parametrize("name", SCENARIO_NAMES)
+def test_pvo_turns_no_later_and_alters_course_in_fewer_small_steps_than_vo(results, name):
+    pvo, vo = results[name, "pvo"].metrics, results[name, "vo"].metrics
+    assert pvo.avoidance_onset_time is not None and vo.avoidance_onset_time is not None
+    assert pvo.avoidance_onset_time <= vo.avoidance_onset_time
+    assert pvo.small_alterations <= vo.small_alterations
+
+
+@pytest.mark.parametrize("name", SCENARIO_NAMES)
+def test_pvo_first_turn_is_larger_than_vos(results, name):
+    """Fig. 14-16(c): PVO's course changes faster at the start of the avoidance."""
+    p, v = results[name, "pvo"].trajectory, results[name, "vo"].trajectory
+    t5 = p["t"] <= 5.0
+    dev_p = np.abs(usvlab.wrap_angle(p.loc[t5, "psi"] - p.loc[0, "psi"])).max()
+    dev_v = np.abs(usvlab.wrap_angle(v.loc[t5, "psi"] - v.loc[0, "psi"])).max()
+    assert dev_p >= dev_v
+
+
+def test_head_on_passes_port_to_port(results):
+    for policy in ("pvo", "vo", "sbg_srf"):
+        df = results["head_on", policy].trajectory
+        assert df["cross_track_error"].max() > 10.0  # to starboard (east) of the path
+        assert df["cross_track_error"].min() > -2.0
+
+
+def test_multi_vessel_srf_baseline(results):
+    """Fig. 18 reports SBG-SRF colliding with OV1 at about 22 s; this faithful SRF keeps d_min (README)."""
+    m = results["multi_vessel", "sbg_srf"].metrics
+    df = results["multi_vessel", "sbg_srf"].trajectory
+    assert not m.collided
+    assert m.min_distance_by_obstacle["OV1"] >= D_MIN
+    assert (df["mode"].astype(str) == "collision_avoidance").any()
+
+
+def test_pvo_compiled_and_reference_closed_loops_agree():
+    a = run("multi_vessel", "pvo").trajectory
+    b = run("multi_vessel", "pvo", "components.avoidance.params.use_compiled=false").trajectory
+    pd.testing.assert_series_equal(a["mode"], b["mode"])
+    np.testing.assert_allclose(a[["x", "y", "psi"]].to_numpy(), b[["x", "y", "psi"]].to_numpy(), atol=1e-6)

@@ -1,0 +1,229 @@
+"""Avoidance policies in isolation: contracts, invariants, compiled vs reference paths."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from usvlab import AvoidanceContext, GuidanceCommand, Obstacles
+from usvlab.integrators import semi_implicit_euler
+from usvlab.kinematics import course_velocity, wrap_angle
+from usvlab.rollout import reference_rollout
+from usvlab.velocity_obstacle import in_total_velocity_obstacle
+from usvlab_avoidance.sbg_srf import radial_compensation
+
+
+def make(shared_registry, name, **params):
+    plant = shared_registry.make("plant", "fossen3dof")
+    ctl = shared_registry.make("controller", "pd")
+    ctl.bind(plant)
+    pol = shared_registry.make("avoidance", name, params)
+    fast = shared_registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
+    step = lambda e, n, tau, h=0.1: semi_implicit_euler(plant, e, n, tau, h)  # noqa: E731
+    pol.reset(AvoidanceContext(plant, ctl, step, 0.1, 8.0, np.random.default_rng(0),
+                               {"closed_loop_rollout": fast} if fast else {}))
+    return pol
+
+
+def command(u, psi):
+    return GuidanceCommand(np.array([u]), np.array([psi]), np.zeros(1), np.zeros(1))
+
+
+def obstacles(pos, vel):
+    pos, vel = np.atleast_2d(np.asarray(pos, float)), np.atleast_2d(np.asarray(vel, float))
+    return Obstacles(tuple(f"OB{i}" for i in range(len(pos))), pos, vel, np.full(len(pos), 8.0))
+
+
+POLICIES = ["vo", "pvo", "sbg_srf", "none"]
+coord = st.floats(-300, 300)
+scene = st.tuples(
+    st.floats(-math.pi, math.pi),                       # own heading
+    st.floats(1.0, 6.0),                                # own speed
+    st.lists(st.tuples(coord, coord, st.floats(-math.pi, math.pi), st.floats(0.0, 5.0)), min_size=1, max_size=4),
+)
+
+
+@pytest.mark.parametrize("name", POLICIES)
+@given(heading=st.floats(-math.pi, math.pi), u=st.floats(0.5, 7.0), psi_d=st.floats(-math.pi, math.pi))
+@settings(max_examples=25)
+def test_no_obstacle_returns_guidance_command(shared_registry, name, heading, u, psi_d):
+    pol = make(shared_registry, name)
+    d = pol.decide(0.0, np.array([0.0, 0.0, heading]), np.array([u, 0.0, 0.0]), Obstacles.empty(), command(u, psi_d))
+    assert d.speed == u and d.course == psi_d and d.mode == "path_following"
+
+
+@pytest.mark.parametrize("name", ["vo", "pvo", "sbg_srf"])
+def test_far_obstacle_means_path_following(shared_registry, name):
+    pol = make(shared_registry, name)
+    obs = obstacles([[1000.0, 1000.0]], [[0.0, 1.0]])
+    d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
+    assert (d.speed, d.course, d.mode) == (4.0, 0.0, "path_following")
+
+
+@pytest.mark.parametrize("name", ["vo", "pvo"])
+def test_head_on_turns_to_starboard(shared_registry, name):
+    pol = make(shared_registry, name)
+    obs = obstacles([[200.0, 0.0]], [[-3.0, 0.0]])
+    d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
+    assert d.mode == "avoiding" and d.course > 0.0
+    assert pol.encounter("OB0") == "head_on"
+
+
+def rotate_scene(theta, own_heading, u, obs_list):
+    R = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    pos = np.array([[o[0], o[1]] for o in obs_list])
+    vel = course_velocity([o[3] for o in obs_list], [o[2] for o in obs_list])
+    return (np.array([0.0, 0.0, wrap_angle(own_heading + theta)]), obstacles(pos @ R.T, vel @ R.T))
+
+
+@pytest.mark.parametrize("name", ["vo", "pvo", "sbg_srf"])
+@given(scene, st.floats(-math.pi, math.pi))
+@settings(max_examples=30)
+def test_choice_rotates_with_the_scene(shared_registry, name, sc, theta):
+    heading, u, obs_list = sc
+    assume(all(math.hypot(o[0], o[1]) > 25.0 for o in obs_list))
+    pol_a, pol_b = make(shared_registry, name), make(shared_registry, name)
+    nu = np.array([u, 0.0, 0.0])
+    eta0, obs0 = rotate_scene(0.0, heading, u, obs_list)
+    eta1, obs1 = rotate_scene(theta, heading, u, obs_list)
+    d0 = pol_a.decide(0.0, eta0, nu, obs0, command(u, heading))
+    d1 = pol_b.decide(0.0, eta1, nu, obs1, command(u, wrap_angle(heading + theta)))
+    assert d0.mode == d1.mode
+    assert d0.speed == pytest.approx(d1.speed, abs=1e-9)
+    assert abs(wrap_angle(d1.course - d0.course - theta)) < 1e-6
+
+
+@pytest.mark.parametrize("name", ["vo", "pvo"])
+@given(scene)
+@settings(max_examples=40)
+def test_choice_is_outside_the_tvo_whenever_a_free_candidate_exists(shared_registry, name, sc):
+    heading, u, obs_list = sc
+    pol = make(shared_registry, name)
+    eta, obs = rotate_scene(0.0, heading, u, obs_list)
+    d = pol.decide(0.0, eta, np.array([u, 0.0, 0.0]), obs, command(u, heading))
+    if d.mode == "path_following":
+        return
+    grid_v = course_velocity(pol.grid_speeds, eta[2] + pol.grid_offsets)
+    tvo = in_total_velocity_obstacle(eta[:2], grid_v, obs.position, obs.velocity, pol.radius, pol.horizon)
+    chosen = in_total_velocity_obstacle(eta[:2], course_velocity(d.speed, d.course)[None, :], obs.position,
+                                        obs.velocity, pol.radius, pol.horizon)[0]
+    if pol.last["free"].any():
+        assert d.mode == "avoiding" and not chosen
+        assert pol.last["free"][pol.last["index"]]
+    else:
+        assert d.mode == "no_free_velocity"
+    assert not (pol.last["free"] & tvo).any()  # V_c never holds a velocity inside the TVO
+
+
+@pytest.mark.parametrize("name", ["vo", "pvo"])
+def test_policy_answers_when_no_candidate_is_free(shared_registry, name):
+    # inside the position obstacle of two vessels: every velocity is in the TVO
+    pol = make(shared_registry, name)
+    obs = obstacles([[10.0, 0.0], [-10.0, 5.0]], [[-1.0, 0.0], [1.0, 0.0]])
+    d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0]), obs, command(3.0, 0.0))
+    assert d.mode == "no_free_velocity"
+    assert not pol.last["free"].any()
+    assert math.isfinite(d.speed) and math.isfinite(d.course)
+    # the fallback maximises the predicted closest approach: it must not steer at an obstacle
+    v = course_velocity(d.speed, d.course)
+    assert v @ np.array([1.0, 0.0]) <= 0.0 or v @ np.array([-1.0, 0.5]) <= 0.0
+
+
+@given(scene)
+@settings(max_examples=30)
+def test_early_stopping_search_equals_exhaustive_search(shared_registry, sc):
+    heading, u, obs_list = sc
+    eta, obs = rotate_scene(0.0, heading, u, obs_list)
+    nu = np.array([u, 0.05, 0.01])
+    a = make(shared_registry, "pvo").decide(0.0, eta, nu, obs, command(u, heading))
+    b = make(shared_registry, "pvo", exhaustive_search=True).decide(0.0, eta, nu, obs, command(u, heading))
+    assert (a.speed, a.course, a.mode) == (b.speed, b.course, b.mode)
+
+
+@pytest.mark.parametrize("name", ["vo", "pvo"])
+@given(scene)
+@settings(max_examples=25)
+def test_compiled_kernels_agree_with_numpy_reference(shared_registry, name, sc):
+    heading, u, obs_list = sc
+    eta, obs = rotate_scene(0.0, heading, u, obs_list)
+    nu = np.array([u, -0.1, 0.02])
+    fast, ref = make(shared_registry, name), make(shared_registry, name, use_compiled=False)
+    a = fast.decide(0.0, eta, nu, obs, command(u, heading))
+    b = ref.decide(0.0, eta, nu, obs, command(u, heading))
+    assert (a.speed, a.mode) == (b.speed, b.mode)
+    assert a.course == pytest.approx(b.course, abs=1e-12)
+    if fast.last is not None:
+        np.testing.assert_array_equal(fast.last["free"], ref.last["free"])
+
+
+@given(u=st.floats(0.0, 8.0), v=st.floats(-1.0, 1.0), r=st.floats(-0.3, 0.3), psi=st.floats(-math.pi, math.pi),
+       speeds=st.lists(st.floats(0.0, 8.0), min_size=1, max_size=30), offsets=st.lists(st.floats(-1.6, 1.6), min_size=30, max_size=30))
+@settings(max_examples=40)
+def test_compiled_rollout_equals_reference_rollout(shared_registry, u, v, r, psi, speeds, offsets):
+    plant = shared_registry.make("plant", "fossen3dof")
+    ctl = shared_registry.make("controller", "pd")
+    ctl.bind(plant)
+    fast = shared_registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
+    assert fast is not None
+    eta0, nu0 = np.array([3.0, -7.0, psi]), np.array([u, v, r])
+    s = np.array(speeds)
+    c = psi + np.array(offsets[: len(s)])
+    step = lambda e, n, tau: semi_implicit_euler(plant, e, n, tau, 0.1)  # noqa: E731
+    a = fast(eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
+    b = reference_rollout(ctl, step, eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
+    np.testing.assert_array_equal(a.t, b.t)
+    assert a.steps == b.steps
+    np.testing.assert_allclose(a.eta, b.eta, atol=1e-8)
+    np.testing.assert_allclose(a.nu, b.nu, atol=1e-10)
+
+
+def test_no_compiled_rollout_for_other_integrators(shared_registry):
+    plant = shared_registry.make("plant", "fossen3dof")
+    ctl = shared_registry.make("controller", "pd")
+    assert shared_registry.closed_loop_rollout(plant, ctl, "rk4") is None
+
+
+def test_pvo_prediction_differs_from_linear_prediction(shared_registry):
+    """PVO's rollout puts the ship where the dynamics take it, not where eq. (13) does (Fig. 7)."""
+    pvo, vo = make(shared_registry, "pvo"), make(shared_registry, "vo")
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    s, c = np.array([4.0, 4.0]), np.array([0.0, 1.0])
+    t_p, p_p, v_p = pvo.predict(eta, nu, s, c)
+    t_l, p_l, v_l = vo.predict(eta, nu, s, c)
+    assert t_p[0] == 0.0 and t_p[1] > 1.0 and np.all(t_l == 0.0)
+    assert p_p[1, 0] > 1.0 and p_p[1, 1] > 0.0  # advanced and drifted to starboard during the turn
+    # heading reached, but the velocity lags it by the sideslip of the turn (sway to port in a starboard turn)
+    assert 0.5 < math.atan2(v_p[1, 1], v_p[1, 0]) < 1.0
+    assert np.allclose(v_l[1], [4 * math.cos(1.0), 4 * math.sin(1.0)]) and np.allclose(p_l, 0.0)
+
+
+@given(U=st.floats(0.5, 8.0), v0=st.floats(-5.0, 5.0), e=st.floats(-30.0, 30.0), lookahead=st.floats(5.0, 80.0))
+def test_srf_compensation_solves_its_quadratic(U, v0, e, lookahead):
+    k = radial_compensation(U, v0, e, lookahead)
+    if U <= abs(v0):
+        assert math.isinf(k) or v0 == 0.0
+        return
+    assume(abs(v0) > 1e-6)
+    assert math.copysign(1.0, k) == math.copysign(1.0, v0)
+    # the extra radial speed U k / sqrt(Delta^2 + (e + k)^2) equals v0
+    assert U * k / math.hypot(lookahead, e + k) == pytest.approx(v0, rel=1e-6, abs=1e-9)
+
+
+def test_srf_keeps_the_obstacle_to_port_in_head_on(shared_registry):
+    pol = make(shared_registry, "sbg_srf")
+    obs = obstacles([[30.0, 0.0]], [[-3.0, 0.0]])
+    d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
+    assert d.mode == "collision_avoidance" and d.course > 0.0 and pol.lam == -1.0
+
+
+def test_srf_switches_only_inside_the_switching_radius(shared_registry):
+    pol = make(shared_registry, "sbg_srf")
+    obs = obstacles([[45.0, 0.0]], [[-3.0, 0.0]])
+    d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
+    assert d.mode == "path_following"
+    # moving away inside r_m: path following does not decrease the distance
+    obs = obstacles([[-30.0, 0.0]], [[-3.0, 0.0]])
+    d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
+    assert d.mode == "path_following"
