@@ -86,3 +86,22 @@ def test_pvo_compiled_and_reference_closed_loops_agree():
     b = run("multi_vessel", "pvo", "components.avoidance.params.use_compiled=false").trajectory
     pd.testing.assert_series_equal(a["mode"], b["mode"])
     np.testing.assert_allclose(a[["x", "y", "psi"]].to_numpy(), b[["x", "y", "psi"]].to_numpy(), atol=1e-6)
+
+
+def test_enu_reading_reproduces_the_srf_turn_to_port_of_fig_18():
+    """Under the ENU reading of the tables OV1 is on the starboard side: SBG-SRF, busy with OV2, turns to port
+    (the paper: 'suddenly sails to the left') across OV1's track and loops, while PVO passes to starboard."""
+    srf = usvlab.run(SCENARIOS / "paper_enu" / "multi_vessel.yaml", ["components.avoidance.kind=sbg_srf", "components.avoidance.params={}"])
+    pvo = usvlab.run(SCENARIOS / "paper_enu" / "multi_vessel.yaml")
+    assert srf.trajectory["cross_track_error"].min() < -20.0  # far to port of the path
+    assert pvo.trajectory["cross_track_error"].min() > -2.0
+    assert srf.metrics.path_length > 1.5 * pvo.metrics.path_length
+    assert not srf.metrics.collided and not pvo.metrics.collided
+
+
+def test_readings_agree_where_the_scene_is_symmetric():
+    """Head-on and overtaking are mirror-symmetric: both readings give the same run, rotated."""
+    a = usvlab.run(SCENARIOS / "paper" / "head_on.yaml").metrics
+    b = usvlab.run(SCENARIOS / "paper_enu" / "head_on.yaml").metrics
+    assert a.min_distance == pytest.approx(b.min_distance, abs=1e-6)
+    assert a.course_alterations == b.course_alterations

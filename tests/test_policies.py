@@ -126,9 +126,12 @@ def test_policy_answers_when_no_candidate_is_free(shared_registry, name):
     assert d.mode == "no_free_velocity"
     assert not pol.last["free"].any()
     assert math.isfinite(d.speed) and math.isfinite(d.course)
-    # the fallback maximises the predicted closest approach: it must not steer at an obstacle
-    v = course_velocity(d.speed, d.course)
-    assert v @ np.array([1.0, 0.0]) <= 0.0 or v @ np.array([-1.0, 0.5]) <= 0.0
+    # the fallback takes the candidate whose predicted closest approach to its nearest obstacle is largest
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0])
+    _, future = pol.screen(eta, nu, obs, pol.grid_speeds, wrap_angle(pol.grid_offsets))
+    _, chosen = pol.screen(eta, nu, obs, np.array([d.speed]), np.array([d.course]))
+    assert chosen[0] == pytest.approx(future.max(), abs=1e-6)
+    assert chosen[0] > 9.0  # the obstacle 10 m ahead closes in at 1 m/s and no course in the window runs away from it
 
 
 @given(scene)

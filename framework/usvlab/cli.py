@@ -206,11 +206,16 @@ def compare_cmd(
     _print_outcomes(outcomes, frame, out)
 
 
+PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
+READINGS = {"ned": "paper", "enu": "paper_enu"}
+
+
 @app.command()
 @handle_errors
 def paper(
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/paper"),
     avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo,sbg_srf",
+    reading: Annotated[str, typer.Option(help="frame reading of the paper's tables: ned (CONVENTIONS), enu, or both")] = "both",
     jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
     figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
 ) -> None:
@@ -219,17 +224,19 @@ def paper(
 
     from .batch import compare, default_jobs, write_tables
     from .config import load_scenario
-    from .templates import list_templates
+    from .templates import template_path
 
+    if reading not in (*READINGS, "both"):
+        raise UsvlabError(f"--reading must be one of ned, enu, both (got {reading!r})")
+    folders = list(READINGS.values()) if reading == "both" else [READINGS[reading]]
     policies = _policies(avoidance)
     frames, all_outcomes = [], []
-    for name, path in list_templates().items():
-        if not name.startswith("paper/"):
-            continue
-        sc = load_scenario(path)
-        outcomes, frame = compare(sc, policies, out / sc.name, jobs=jobs or default_jobs(), figures=figures)
-        frames.append(frame)
-        all_outcomes += outcomes
+    for folder in folders:
+        for name in PAPER_ORDER:
+            sc = load_scenario(template_path(f"{folder}/{name}"))
+            outcomes, frame = compare(sc, policies, out / sc.name, jobs=jobs or default_jobs(), figures=figures)
+            frames.append(frame)
+            all_outcomes += outcomes
     frame = pd.concat(frames, ignore_index=True)
     write_tables(frame, out, "summary")
     _print_outcomes(all_outcomes, frame, out)

@@ -26,7 +26,8 @@ set-based guidance of Fig. 10:
    ``alpha (u - u_d)^2 + beta (psi - psi_d)^2 + gamma f_CPA``, the course
    difference wrapped to ``(-pi, pi]``.
 
-If ``V_c ∩ V_l`` is empty the policy still answers (mode
+Equal costs (a symmetric overtaking, say) go to the starboard alteration, then
+to the lower speed.  If ``V_c ∩ V_l`` is empty the policy still answers (mode
 ``no_free_velocity``): the candidate with the largest predicted future
 closest approach to its nearest obstacle, ties broken by the cost.
 """
@@ -107,7 +108,8 @@ class _VelocitySearch(AvoidancePolicy):
         speeds = p.speed_min + p.speed_step * np.arange(n_u)
         step = math.radians(p.course_step_deg)
         n_half = int(math.floor(p.course_window / step + 1e-9))
-        offsets = step * np.arange(-n_half, n_half + 1)
+        # starboard first: equal costs are resolved towards a starboard alteration (rules 8, 14-15)
+        offsets = step * np.arange(n_half, -n_half - 1, -1)
         su, so = np.meshgrid(speeds, offsets, indexing="ij")
         self.grid_speeds, self.grid_offsets = su.ravel(), so.ravel()
         self._restricted = np.array([Encounter[e.upper()] for e in p.restricted_encounters], dtype=np.int8)

@@ -1,0 +1,38 @@
+# Table 4, two obstacle vessels (Figs. 17-18) under the alternative reading of the paper's frame:
+# table positions (x, y) as (east, north) and courses counterclockwise from east
+# (the mathematical convention), converted here to usvlab's NED frame:
+# [north, east] = [y, x], course = pi/2 - theta. This mirrors the scene of
+# scenarios/paper/multi_vessel.yaml; see the README, 'Reproducing the paper'.
+name: multi_vessel_enu
+description: "Table 4, two obstacle vessels (Figs. 17-18), ENU reading of the paper's frame"
+duration: 100.0
+dt: 0.1
+own_ship:
+  position: [0.0, 0.0]   # [north, east] m  (paper: [0.0, 0.0])
+  course: 0.785398163397   # rad clockwise from north (paper: 0.785398 rad from east)
+  speed: 5.0
+  length: 8.0
+  waypoints: [[0.0, 0.0], [140.0, 140.0]]
+obstacles:
+  - name: OV1
+    position: [20.0, 130.0]   # paper: [130.0, 20.0]
+    course: -0.785398163397   # paper: 2.356194 rad from east
+    speed: 3.0
+    length: 8.0
+  - name: OV2
+    position: [50.0, 50.0]   # paper: [50.0, 50.0]
+    course: 0.911061869541   # paper: 0.659734 rad from east
+    speed: 1.0
+    length: 8.0
+components:
+  plant:      {kind: fossen3dof}          # Table 1
+  traffic:    {kind: constant_velocity}   # eq. (13)
+  guidance:   {kind: los, params: {lookahead: 40.0, acceptance_radius: 10.0}}   # Table 2
+  avoidance:                              # PVO with the Table 2 design parameters
+    kind: pvo
+    params: {d_min: 20.0, t_max: 50.0, own_domain_radius: 8.0, speed_min: 0.0, speed_max: 8.0,
+             course_window: 1.57, alpha: 8.0, beta: 4.0, gamma: 20.0}
+  controller: {kind: pd, params: {K_pu: 0.1, K_ppsi: 5.0, K_dpsi: 1.0}}        # Table 2
+evaluation:
+  d_min: 20.0
+  snapshot_times: [0.0, 14.0, 20.0, 22.0, 35.0]

@@ -1,0 +1,33 @@
+# Table 3, overtaking encounter (Fig. 15) under the alternative reading of the paper's frame:
+# table positions (x, y) as (east, north) and courses counterclockwise from east
+# (the mathematical convention), converted here to usvlab's NED frame:
+# [north, east] = [y, x], course = pi/2 - theta. This mirrors the scene of
+# scenarios/paper/overtaking.yaml; see the README, 'Reproducing the paper'.
+name: overtaking_enu
+description: "Table 3, overtaking encounter (Fig. 15), ENU reading of the paper's frame"
+duration: 100.0
+dt: 0.1
+own_ship:
+  position: [100.0, -100.0]   # [north, east] m  (paper: [-100.0, 100.0])
+  course: 1.570796326795   # rad clockwise from north (paper: 0.000000 rad from east)
+  speed: 4.0
+  length: 8.0
+  waypoints: [[100.0, -100.0], [100.0, 100.0]]
+obstacles:
+  - name: OV
+    position: [100.0, -70.0]   # paper: [-70.0, 100.0]
+    course: 1.570796326795   # paper: 0.000000 rad from east
+    speed: 2.0
+    length: 8.0
+components:
+  plant:      {kind: fossen3dof}          # Table 1
+  traffic:    {kind: constant_velocity}   # eq. (13)
+  guidance:   {kind: los, params: {lookahead: 40.0, acceptance_radius: 10.0}}   # Table 2
+  avoidance:                              # PVO with the Table 2 design parameters
+    kind: pvo
+    params: {d_min: 20.0, t_max: 50.0, own_domain_radius: 8.0, speed_min: 0.0, speed_max: 8.0,
+             course_window: 1.57, alpha: 8.0, beta: 4.0, gamma: 20.0}
+  controller: {kind: pd, params: {K_pu: 0.1, K_ppsi: 5.0, K_dpsi: 1.0}}        # Table 2
+evaluation:
+  d_min: 20.0
+  snapshot_times: [0.0, 10.0, 20.0, 30.0, 45.0]
