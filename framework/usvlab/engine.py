@@ -54,27 +54,35 @@ class Stack:
 
 
 class Recorder:
-    """Preallocated per-step columns; :meth:`frame` returns the rows written."""
+    """Preallocated per-step arrays; :meth:`frame` returns the rows written as a table."""
+
+    SCALARS = ("t", "u_d", "psi_d", "r_d", "guidance_u_d", "guidance_psi_d", "cross_track_error")
 
     def __init__(self, n_rows: int, obstacle_names: tuple[str, ...]):
-        float_cols = [
-            "t", *OWN_COLUMNS, "u_d", "psi_d", "r_d", "guidance_u_d", "guidance_psi_d",
-            "cross_track_error", "tau_u", "tau_v", "tau_r",
-        ]
-        float_cols += [obstacle_column(n, f) for n in obstacle_names for f in OBSTACLE_FIELDS]
-        self.data: dict[str, np.ndarray] = {c: np.full(n_rows, np.nan) for c in float_cols}
-        self.data["waypoint"] = np.zeros(n_rows, dtype=np.int32)
-        self.data["goal_reached"] = np.zeros(n_rows, dtype=bool)
+        self.names = obstacle_names
+        self.scalars = np.full((n_rows, len(self.SCALARS)), np.nan)
+        self.state = np.full((n_rows, 6), np.nan)  # x, y, psi, u, v, r
+        self.tau = np.full((n_rows, 3), np.nan)
+        self.obstacles = np.full((n_rows, len(obstacle_names), len(OBSTACLE_FIELDS)), np.nan)
+        self.waypoint = np.zeros(n_rows, dtype=np.int32)
+        self.goal_reached = np.zeros(n_rows, dtype=bool)
         self.modes = np.empty(n_rows, dtype=object)
         self.n = 0
 
     def frame(self, mode_categories: tuple[str, ...]) -> pd.DataFrame:
-        cols = {k: v[: self.n] for k, v in self.data.items()}
-        cats = list(dict.fromkeys([*mode_categories, *self.modes[: self.n]]))
-        cols["mode"] = pd.Categorical(self.modes[: self.n], categories=cats)
-        df = pd.DataFrame(cols)
+        n = self.n
+        cols: dict[str, Any] = {c: self.scalars[:n, i] for i, c in enumerate(self.SCALARS)}
+        cols.update({c: self.state[:n, i] for i, c in enumerate(OWN_COLUMNS)})
+        cols.update({c: self.tau[:n, i] for i, c in enumerate(("tau_u", "tau_v", "tau_r"))})
+        cats = list(dict.fromkeys([*mode_categories, *self.modes[:n]]))
+        cols["mode"] = pd.Categorical(self.modes[:n], categories=cats)
+        cols["waypoint"] = self.waypoint[:n]
+        cols["goal_reached"] = self.goal_reached[:n]
+        for j, name in enumerate(self.names):
+            for f, field in enumerate(OBSTACLE_FIELDS):
+                cols[obstacle_column(name, field)] = self.obstacles[:n, j, f]
         front = ["t", *OWN_COLUMNS, "u_d", "psi_d", "mode", "cross_track_error"]
-        return df[front + [c for c in df.columns if c not in front]]
+        return pd.DataFrame(cols)[front + [c for c in cols if c not in front]]
 
 
 @dataclass
@@ -138,7 +146,7 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
     nu = np.array([[own.speed, 0.0, 0.0]])
     names = tuple(o.name for o in scenario.obstacles)
     rec = Recorder(n_steps + 1, names)
-    d = rec.data
+    n_obs = len(names)
     modes = stack.avoidance.modes
     wall0 = time.perf_counter()
     for k in range(n_steps + 1):
@@ -161,24 +169,18 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
         tau = _call("controller", t, stack.controller.control, eta, nu, u_d, psi_d, r_d)
         _check(tau, "control force tau", t, "controller")
 
-        d["t"][k] = t
-        for i, c in enumerate(OWN_COLUMNS):
-            d[c][k] = eta[0, i] if i < 3 else nu[0, i - 3]
-        d["u_d"][k], d["psi_d"][k], d["r_d"][k] = u_d[0], psi_d[0], r_d[0]
-        d["guidance_u_d"][k], d["guidance_psi_d"][k] = cmd.speed[0], cmd.course[0]
-        d["cross_track_error"][k] = cmd.cross_track_error[0]
-        d["tau_u"][k], d["tau_v"][k], d["tau_r"][k] = tau[0]
-        d["waypoint"][k] = stack.guidance.active_leg
-        d["goal_reached"][k] = stack.guidance.finished
+        rec.scalars[k] = (t, u_d[0], psi_d[0], r_d[0], cmd.speed[0], cmd.course[0], cmd.cross_track_error[0])
+        rec.state[k, :3], rec.state[k, 3:] = eta[0], nu[0]
+        rec.tau[k] = tau[0]
+        rec.waypoint[k] = stack.guidance.active_leg
+        rec.goal_reached[k] = stack.guidance.finished
         rec.modes[k] = decision.mode
-        if len(names):
-            dist = np.hypot(obstacles.position[:, 0] - eta[0, 0], obstacles.position[:, 1] - eta[0, 1])
-            for j, n in enumerate(names):
-                d[obstacle_column(n, "x")][k] = obstacles.position[j, 0]
-                d[obstacle_column(n, "y")][k] = obstacles.position[j, 1]
-                d[obstacle_column(n, "course")][k] = obstacles.course[j]
-                d[obstacle_column(n, "speed")][k] = obstacles.speed[j]
-                d[obstacle_column(n, "distance")][k] = dist[j]
+        if n_obs:
+            o = rec.obstacles[k]
+            o[:, 0:2] = obstacles.position
+            o[:, 2] = obstacles.course
+            o[:, 3] = obstacles.speed
+            o[:, 4] = np.hypot(obstacles.position[:, 0] - eta[0, 0], obstacles.position[:, 1] - eta[0, 1])
         rec.n = k + 1
         if k == n_steps or (scenario.engine.stop_at_goal and stack.guidance.finished):
             break
