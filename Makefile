@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= runs/paper
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,12 @@ test: setup $(VENV)/.installed-example
 
 bench: setup
 	$(BIN)/usvlab bench
+
+# Refresh the README's figures from a fresh run of the paper's experiments.
+figures: demo
+	for s in head_on overtaking crossing multi_vessel crossing_enu multi_vessel_enu; do \
+	  for f in trajectory distance_xte course_speed; do cp $(OUT)/$$s/$$f.png docs/figures/$${s}_$$f.png; done; \
+	done
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .hypothesis
