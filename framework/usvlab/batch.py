@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 import os
 import traceback
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import pandas as pd
 
@@ -95,14 +95,30 @@ def run_policies(
     return _execute(tasks, jobs, figures)
 
 
-def _execute(tasks: list[tuple[str, str, dict[str, Any], Path]], jobs: int, figures: bool) -> list[Outcome]:
+def _execute(
+    tasks: list[tuple[str, str, dict[str, Any], Path]], jobs: int, figures: bool,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Outcome]:
+    """Run ``(name, policy, scenario mapping, out_dir)`` tasks, in parallel processes if ``jobs > 1``.
+
+    ``progress(done, total)`` is called after each finished run.
+    """
     jobs = max(1, min(jobs, len(tasks)))
+    total = len(tasks)
+    results: list[tuple[dict[str, Any] | None, str | None]] = [(None, "not run")] * total
     if jobs == 1:
-        results = [_run_one(data, f"{name} [{pol}]", str(out), figures) for name, pol, data, out in tasks]
+        for i, (name, pol, data, out) in enumerate(tasks):
+            results[i] = _run_one(data, f"{name} [{pol}]", str(out), figures)
+            if progress:
+                progress(i + 1, total)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_run_one, data, f"{name} [{pol}]", str(out), figures) for name, pol, data, out in tasks]
-            results = [f.result() for f in futures]
+            futures = {pool.submit(_run_one, data, f"{name} [{pol}]", str(out), figures): i
+                       for i, (name, pol, data, out) in enumerate(tasks)}
+            for done, fut in enumerate(as_completed(futures), 1):
+                results[futures[fut]] = fut.result()
+                if progress:
+                    progress(done, total)
     return [Outcome(name, pol, out, m, err) for (name, pol, _, out), (m, err) in zip(tasks, results)]
 
 

@@ -244,6 +244,35 @@ def paper(
 
 @app.command()
 @handle_errors
+def montecarlo(
+    spec: Annotated[Path, typer.Argument(help="Monte-Carlo spec file (see scenarios/montecarlo/)")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/montecarlo/<name>)")] = None,
+    runs: Annotated[Optional[int], typer.Option(help="override the number of samples")] = None,
+    set_: SetOpt = [],
+    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    figures: Annotated[bool, typer.Option(help="write every run's PNG figures (slow)")] = False,
+) -> None:
+    """Random encounters: every sample with every policy, rates with confidence intervals, paired comparison."""
+    from rich.progress import Progress
+
+    from .batch import default_jobs
+    from .montecarlo import load_spec, run_batch
+
+    sp = load_spec(spec, ([f"runs={runs}"] if runs else []) + list(set_))
+    out = out or Path("runs") / "montecarlo" / sp.name
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"{sp.name}: {sp.runs} samples x {len(sp.policies)} policies", total=sp.runs * len(sp.policies))
+        outcomes, _ = run_batch(sp, out, jobs=jobs or default_jobs(), figures=figures, relative_to=spec.parent,
+                                progress=lambda done, total: bar.update(task, completed=done))
+    typer.echo((out / "summary.md").read_text())
+    failed = [o for o in outcomes if not o.ok]
+    if failed:
+        typer.echo(f"warning: {len(failed)} run(s) failed; reasons in {out / 'summary.md'} and each error.txt", err=True)
+    typer.echo(f"outputs in {out}")
+
+
+@app.command()
+@handle_errors
 def bench(
     quick: Annotated[bool, typer.Option(help="short measurement (for smoke tests)")] = False,
     output: Annotated[Optional[Path], typer.Option("--output", "-o", help="also write the JSON here")] = None,

@@ -1,7 +1,8 @@
 """Scenario templates: the YAML files of the repository's ``scenarios/`` folder.
 
 A template is named by its path below ``scenarios/`` without the suffix, e.g.
-``paper/head_on``.  Installed wheels carry the folder as package data; a
+``paper/head_on``.  ``scenarios/montecarlo/`` holds Monte-Carlo batch specs,
+not scenarios, and is not listed.  Installed wheels carry the folder as package data; a
 source checkout reads it in place.
 """
 
@@ -14,6 +15,7 @@ from pathlib import Path
 from .errors import UsvlabError
 
 SUFFIXES = (".yaml", ".yml", ".toml")
+NOT_SCENARIOS = ("montecarlo",)
 
 
 def scenarios_root() -> Path:
@@ -32,7 +34,7 @@ def list_templates() -> dict[str, Path]:
     return {
         p.relative_to(root).with_suffix("").as_posix(): p
         for p in sorted(root.rglob("*"))
-        if p.suffix in SUFFIXES and p.is_file()
+        if p.suffix in SUFFIXES and p.is_file() and p.relative_to(root).parts[0] not in NOT_SCENARIOS
     }
 
 

@@ -1,0 +1,98 @@
+"""Monte-Carlo batches: reproducible sampling, encounter geometry, aggregation, the command."""
+
+import math
+import subprocess
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conftest import SCENARIOS
+from usvlab.cpa import cpa
+from usvlab.errors import ConfigError
+from usvlab.kinematics import course_velocity
+from usvlab.montecarlo import MonteCarloSpec, _wilson, base_scenario, load_spec, run_batch, sample_obstacles
+from usvlab.templates import list_templates
+
+SPEC = SCENARIOS / "montecarlo" / "random_encounters.yaml"
+
+
+def spec(**kw):
+    return MonteCarloSpec(**{"name": "t", "base": "paper/head_on", "runs": 3, "seed": 7, **kw})
+
+
+def test_bundled_spec_is_valid_and_not_a_template():
+    sp = load_spec(SPEC)
+    assert sp.runs == 200 and sp.policies == ["pvo", "vo", "sbg_srf", "none"]
+    assert not any(name.startswith("montecarlo/") for name in list_templates())
+
+
+def test_bad_spec_names_file_and_field(tmp_path):
+    p = tmp_path / "mc.yaml"
+    p.write_text("name: x\nbase: paper/head_on\nobstacles: {speed: [5, 1], cuont: 2}\n")
+    with pytest.raises(ConfigError) as ei:
+        load_spec(p)
+    fields = dict(ei.value.problems)
+    assert str(p) in str(ei.value)
+    assert "did you mean 'count'" in fields["obstacles.cuont"]
+
+
+@given(seed=st.integers(0, 2**31), i=st.integers(0, 500))
+@settings(max_examples=30)
+def test_obstacles_are_on_collision_courses_with_the_nominal_own_ship(seed, i):
+    sp = spec(seed=seed)
+    base = base_scenario(sp)
+    own = base.own_ship
+    v_own = course_velocity(own.cruise_speed, own.course)
+    obs = sample_obstacles(sp, base, i)
+    assert sp.obstacles.count[0] <= len(obs) <= sp.obstacles.count[1]
+    for o in obs:
+        v = course_velocity(o["speed"], o["course"])
+        t, d = cpa(np.array(own.position), v_own, np.array(o["position"]), v)
+        # the meeting point is within miss_distance of the nominal own ship at t_enc (its CPA is at least as close)
+        assert d <= sp.obstacles.miss_distance + 1e-6
+        assert t >= 0.0
+        assert math.hypot(o["position"][0] - own.position[0], o["position"][1] - own.position[1]) >= 60.0
+        assert 1.0 <= o["speed"] <= 5.0
+
+
+def test_sampling_is_reproducible_and_independent_of_the_batch_size():
+    a, b = spec(runs=3), spec(runs=50)
+    base = base_scenario(a)
+    assert sample_obstacles(a, base, 2) == sample_obstacles(b, base, 2)
+    assert sample_obstacles(a, base, 2) != sample_obstacles(spec(seed=8), base, 2)
+
+
+def test_wilson_interval():
+    lo, hi = _wilson(0, 20)
+    assert lo == 0.0 and 0.15 < hi < 0.17
+    lo, hi = _wilson(10, 20)
+    assert lo < 0.5 < hi
+
+
+def test_batch_runs_every_policy_on_the_same_samples(tmp_path):
+    sp = spec(policies=["pvo", "none"], overrides=["duration=60"])
+    outcomes, summary = run_batch(sp, tmp_path, jobs=1)
+    assert len(outcomes) == 6 and all(o.ok for o in outcomes)
+    runs = pd.read_csv(tmp_path / "runs.csv")
+    assert set(runs["sample"]) == {"t_0000", "t_0001", "t_0002"}
+    none = summary.set_index("policy").loc["none"]
+    assert none["collision_rate"] > 0.5  # on collision courses, pure path following collides
+    pvo_md = runs[runs.avoidance == "pvo"].set_index("sample")["min_distance"]
+    none_md = runs[runs.avoidance == "none"].set_index("sample")["min_distance"]
+    assert none["paired_min_distance_diff_mean"] == pytest.approx((none_md - pvo_md).mean())
+    assert none["paired_ci_low"] <= none["paired_min_distance_diff_mean"] <= none["paired_ci_high"]
+    assert (tmp_path / "summary.md").read_text().count("| pvo |") == 1
+    assert (tmp_path / "min_distance.png").exists()
+    for s in ("t_0000", "t_0001", "t_0002"):
+        assert (tmp_path / "runs" / s / "pvo" / "metrics.json").exists()
+
+
+def test_montecarlo_command(usvlab_cmd, tmp_path):
+    p = subprocess.run([*usvlab_cmd, "montecarlo", str(SPEC), "--runs", "2", "--out", str(tmp_path), "--jobs", "2",
+                        "--set", "policies=[pvo,sbg_srf]"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "Monte-Carlo batch `random_encounters`" in p.stdout and "| sbg_srf |" in p.stdout
+    assert len(pd.read_csv(tmp_path / "runs.csv")) == 4
