@@ -7,7 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from usvlab import AvoidanceContext, GuidanceCommand, Obstacles
+from usvlab import GuidanceCommand, Obstacles
+from usvlab.engine import bound_policy
 from usvlab.integrators import semi_implicit_euler
 from usvlab.kinematics import course_velocity, wrap_angle
 from usvlab.rollout import reference_rollout
@@ -15,16 +16,8 @@ from usvlab.velocity_obstacle import in_total_velocity_obstacle
 from usvlab_avoidance.sbg_srf import radial_compensation
 
 
-def make(shared_registry, name, **params):
-    plant = shared_registry.make("plant", "fossen3dof")
-    ctl = shared_registry.make("controller", "pd")
-    ctl.bind(plant)
-    pol = shared_registry.make("avoidance", name, params)
-    fast = shared_registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
-    step = lambda e, n, tau, h=0.1: semi_implicit_euler(plant, e, n, tau, h)  # noqa: E731
-    pol.reset(AvoidanceContext(plant, ctl, step, 0.1, 8.0, np.random.default_rng(0),
-                               {"closed_loop_rollout": fast} if fast else {}))
-    return pol
+def make(registry, name, **params):
+    return bound_policy(registry, name, params)
 
 
 def command(u, psi):

@@ -23,7 +23,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .components import AvoidanceContext, GuidanceCommand, Obstacles
+from .components import GuidanceCommand, Obstacles
+from .engine import bound_policy
 from .integrators import semi_implicit_euler
 from .kinematics import course_velocity
 from .registry import Registry, default_registry
@@ -42,15 +43,9 @@ def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[
 
 
 def _policy(registry: Registry, name: str, **params: Any):
-    plant = registry.make("plant", "fossen3dof")
-    ctl = registry.make("controller", "pd")
-    ctl.bind(plant)
-    pol = registry.make("avoidance", name, params)
-    fast = registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
-    step = lambda e, n, tau, h=0.1: semi_implicit_euler(plant, e, n, tau, h)  # noqa: E731
-    pol.reset(AvoidanceContext(plant, ctl, step, 0.1, 8.0, np.random.default_rng(0),
-                               {"closed_loop_rollout": fast} if fast else {}))
-    return plant, ctl, pol, fast, step
+    pol = bound_policy(registry, name, params)
+    ctx = pol.context
+    return ctx.plant, ctx.controller, pol, ctx.extras.get("closed_loop_rollout"), ctx.step
 
 
 def crossing_traffic(m: int, rng: np.random.Generator) -> Obstacles:

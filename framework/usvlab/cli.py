@@ -342,6 +342,34 @@ def plugins(
         typer.echo(f"failed plugin {x['entry_point']!r} from {x['package']}: {x['error']}", err=True)
 
 
+@app.command()
+@handle_errors
+def check(
+    components: Annotated[Optional[list[str]], typer.Argument(help="FAMILY/NAME items (default: every registered component)")] = None,
+) -> None:
+    """Run the conformance checks on registered components (exit code 1 if any fails)."""
+    from .conformance import check_component
+    from .registry import default_registry
+
+    reg = default_registry()
+    items = []
+    for item in components or [f"{f}/{n}" for f in FAMILIES for n in reg.names(f)]:
+        if "/" not in item:
+            raise UsvlabError(f"expected FAMILY/NAME (e.g. avoidance/pvo), got {item!r}")
+        items.append(tuple(item.split("/", 1)))
+    failed = 0
+    for family, name in items:
+        problems = check_component(reg, family, name)
+        info = reg.info(family, name)
+        typer.echo(f"{'ok  ' if not problems else 'FAIL'} {family}/{name} ({info.package} {info.version})")
+        for p in problems:
+            typer.echo(f"       - {p}")
+        failed += bool(problems)
+    if failed:
+        typer.echo(f"{failed} component(s) failed the conformance checks", err=True)
+        raise typer.Exit(1)
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

@@ -109,6 +109,33 @@ def _call(component: str, t: float, fn: Callable[..., Any], *args: Any) -> Any:
         raise SimulationError(f"{type(exc).__name__}: {exc}", time=t, component=component) from exc
 
 
+def avoidance_context(
+    registry: Registry, plant: PlantModel, controller: Controller, integrator: str = "semi_implicit_euler",
+    dt: float = 0.1, own_length: float = 8.0, rng: np.random.Generator | None = None,
+) -> AvoidanceContext:
+    """The context a policy is reset with: the bound plant and controller, the integrator as
+    ``step(eta, nu, tau, h=dt)``, and the compiled rollout a plugin offers for the pair (if any)."""
+    integrate = INTEGRATORS[integrator]
+
+    def step(eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, h: float = dt):
+        return integrate(plant, eta, nu, tau, h)
+
+    fast = registry.closed_loop_rollout(plant, controller, integrator)
+    extras = {"closed_loop_rollout": fast} if fast is not None else {}
+    return AvoidanceContext(plant, controller, step, dt, own_length, rng or np.random.default_rng(0), extras)
+
+
+def bound_policy(registry: Registry, name: str, params: Any = None, *, plant: str = "fossen3dof",
+                 controller: str = "pd", integrator: str = "semi_implicit_euler", dt: float = 0.1) -> AvoidancePolicy:
+    """An avoidance policy reset on a default-parameter plant and controller: for tools, benchmarks and tests."""
+    p = registry.make("plant", plant)
+    c = registry.make("controller", controller)
+    c.bind(p)
+    policy = registry.make("avoidance", name, params)
+    policy.reset(avoidance_context(registry, p, c, integrator, dt))
+    return policy
+
+
 def simulate(scenario: Scenario, registry: Registry | None = None) -> SimulationOutput:
     """Run one scenario and return its trajectory table.
 
@@ -124,23 +151,14 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
     n_steps = scenario.n_steps
     own = scenario.own_ship
     rng = np.random.default_rng(scenario.seed)
-    integrate = INTEGRATORS[scenario.engine.integrator]
     limits = np.array([scenario.engine.max_speed, scenario.engine.max_speed, scenario.engine.max_yaw_rate])
 
     stack.controller.bind(stack.plant)
     stack.traffic.reset(list(scenario.obstacles), rng)
     stack.guidance.reset(np.asarray(own.waypoints, dtype=float), float(own.cruise_speed))
-
-    def step(eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, h: float = dt):
-        return integrate(stack.plant, eta, nu, tau, h)
-
-    extras = {}
-    fast = registry.closed_loop_rollout(stack.plant, stack.controller, scenario.engine.integrator)
-    if fast is not None:
-        extras["closed_loop_rollout"] = fast
-    stack.avoidance.reset(
-        AvoidanceContext(stack.plant, stack.controller, step, dt, own.length, rng, extras)
-    )
+    context = avoidance_context(registry, stack.plant, stack.controller, scenario.engine.integrator, dt, own.length, rng)
+    step = context.step
+    stack.avoidance.reset(context)
 
     eta = np.array([[own.position[0], own.position[1], wrap_angle(own.course)]])
     nu = np.array([[own.speed, 0.0, 0.0]])

@@ -1,0 +1,172 @@
+"""Conformance checks every component must pass (``usvlab check``).
+
+:func:`check_component` instantiates a registered component with its default
+parameters and checks its family's contract (shapes of the batch interfaces,
+batch and single-row evaluation agreeing, finite outputs, valid modes), that
+every parameter is documented, and that a short closed-loop run with the
+component swapped into a reference scenario is deterministic.  It returns
+the problems found (none means the component conforms).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from .components import GuidanceCommand, Obstacles
+from .config import ObstacleSpec, resolve_scenario
+from .registry import Registry
+
+REFERENCE_SCENARIO: dict[str, Any] = {
+    "name": "conformance",
+    "duration": 20.0,
+    "own_ship": {"position": [0.0, 0.0], "course": 0.1, "speed": 3.0, "waypoints": [[0.0, 0.0], [150.0, 20.0], [300.0, 0.0]]},
+    "obstacles": [
+        {"name": "A", "position": [120.0, 10.0], "course": 3.1, "speed": 2.0},
+        {"name": "B", "position": [60.0, 60.0], "course": -1.8, "speed": 1.5},
+    ],
+}
+
+
+def _states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    eta = np.column_stack([rng.uniform(-100, 100, n), rng.uniform(-100, 100, n), rng.uniform(-np.pi, np.pi, n)])
+    nu = np.column_stack([rng.uniform(0, 6, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.2, 0.2, n)])
+    return eta, nu
+
+
+def _batch_agrees(fn: Callable[[slice], np.ndarray], n: int) -> bool:
+    full = fn(slice(0, n))
+    return all(np.allclose(fn(slice(i, i + 1))[0], full[i], rtol=1e-10, atol=1e-10) for i in range(n))
+
+
+def _check_plant(obj, rng, problems):
+    M = np.asarray(obj.mass_matrix())
+    if M.shape != (3, 3):
+        problems.append(f"mass_matrix() has shape {M.shape}, expected (3, 3)")
+    elif not np.allclose(M, M.T) or np.any(np.linalg.eigvalsh(0.5 * (M + M.T)) <= 0):
+        problems.append("mass_matrix() is not symmetric positive definite")
+    eta, nu = _states(rng, 8)
+    tau = rng.normal(0, 2000, (8, 3))
+    out = obj.nu_dot(eta, nu, tau)
+    if np.shape(out) != (8, 3) or not np.all(np.isfinite(out)):
+        problems.append(f"nu_dot returned shape {np.shape(out)} or non-finite values, expected finite (8, 3)")
+    elif not _batch_agrees(lambda s: obj.nu_dot(eta[s], nu[s], tau[s]), 8):
+        problems.append("nu_dot: batch and single-row evaluation disagree")
+    if np.shape(obj.eta_dot(eta, nu)) != (8, 3):
+        problems.append("eta_dot does not return (n, 3)")
+
+
+def _check_traffic(obj, rng, problems):
+    specs = [ObstacleSpec.model_validate(o) for o in REFERENCE_SCENARIO["obstacles"]]
+    obj.reset(specs, rng)
+    o = obj.observe(0.0)
+    if not isinstance(o, Obstacles):
+        problems.append(f"observe() returned {type(o).__name__}, expected usvlab.Obstacles")
+        return
+    if o.names != ("A", "B") or o.position.shape != (2, 2) or o.velocity.shape != (2, 2) or o.length.shape != (2,):
+        problems.append("observe(0) shapes or names do not match the two obstacles given")
+    elif not np.allclose(o.position, [s.position for s in specs]):
+        problems.append("observe(0) positions differ from the initial positions")
+    later = obj.observe(5.0)
+    if not (np.all(np.isfinite(later.position)) and np.all(np.isfinite(later.velocity))):
+        problems.append("observe(5) is not finite")
+
+
+def _check_guidance(obj, rng, problems):
+    obj.reset(np.asarray(REFERENCE_SCENARIO["own_ship"]["waypoints"], dtype=float), 3.0)
+    eta, nu = _states(rng, 6)
+    obj.update(0.0, eta[0], nu[0], 0.1)
+    cmd = obj.guide(0.0, eta, nu)
+    if not isinstance(cmd, GuidanceCommand):
+        problems.append(f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand")
+        return
+    for field in ("speed", "course", "yaw_rate", "cross_track_error"):
+        v = np.asarray(getattr(cmd, field))
+        if v.shape != (6,) or not np.all(np.isfinite(v)):
+            problems.append(f"guide().{field} has shape {v.shape} or non-finite values, expected finite (6,)")
+            return
+    if not _batch_agrees(lambda s: np.column_stack([obj.guide(0.0, eta[s], nu[s]).course, obj.guide(0.0, eta[s], nu[s]).speed]), 6):
+        problems.append("guide: batch and single-row evaluation disagree")
+    if not isinstance(obj.finished, (bool, np.bool_)) or not isinstance(obj.active_leg, (int, np.integer)):
+        problems.append("finished must be a bool and active_leg an int")
+
+
+def _check_controller(obj, rng, problems, registry):
+    obj.bind(registry.make("plant", "fossen3dof"))
+    eta, nu = _states(rng, 6)
+    u, psi, r = rng.uniform(0, 6, 6), rng.uniform(-3, 3, 6), np.zeros(6)
+    tau = obj.control(eta, nu, u, psi, r)
+    if np.shape(tau) != (6, 3) or not np.all(np.isfinite(tau)):
+        problems.append(f"control() returned shape {np.shape(tau)} or non-finite values, expected finite (6, 3)")
+    elif not _batch_agrees(lambda s: obj.control(eta[s], nu[s], u[s], psi[s], r[s]), 6):
+        problems.append("control: batch and single-row evaluation disagree (must be pure and vectorised)")
+
+
+def _check_avoidance(rng, problems, registry, name):
+    from .engine import bound_policy
+
+    pol = bound_policy(registry, name)
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    cmd = GuidanceCommand(np.array([4.0]), np.array([0.2]), np.zeros(1), np.zeros(1))
+    d = pol.decide(0.0, eta, nu, Obstacles.empty(), cmd)
+    if d.mode not in pol.modes:
+        problems.append(f"mode {d.mode!r} not in {pol.modes}")
+    if (d.speed, d.course) != (4.0, 0.2):
+        problems.append("with no obstacle the guidance's (u_d, psi_d) must pass through")
+    obs = Obstacles(("A",), np.array([[150.0, 0.0]]), np.array([[-3.0, 0.0]]), np.array([8.0]))
+    a = pol.decide(0.0, eta, nu, obs, cmd)
+    b = bound_policy(registry, name).decide(0.0, eta, nu, obs, cmd)
+    if not (np.isfinite(a.speed) and np.isfinite(a.course)) or a.mode not in pol.modes:
+        problems.append("decision with a head-on obstacle is not finite or has an unknown mode")
+    if (a.speed, a.course, a.mode) != (b.speed, b.course, b.mode):
+        problems.append("two fresh instances decide differently on the same input")
+
+
+def check_component(registry: Registry, family: str, name: str) -> list[str]:
+    """Problems of component ``name`` of ``family``; an empty list means it conforms."""
+    info = registry.info(family, name)
+    problems: list[str] = []
+    for fname, f in info.cls.Params.model_fields.items():
+        if not f.description:
+            problems.append(f"parameter {fname!r} has no description (units and meaning)")
+    try:
+        obj = info.cls()
+    except Exception as exc:
+        return problems + [f"cannot be built with its default parameters: {type(exc).__name__}: {exc}"]
+    rng = np.random.default_rng(0)
+    try:
+        if family == "plant":
+            _check_plant(obj, rng, problems)
+        elif family == "traffic":
+            _check_traffic(obj, rng, problems)
+        elif family == "guidance":
+            _check_guidance(obj, rng, problems)
+        elif family == "controller":
+            _check_controller(obj, rng, problems, registry)
+        elif family == "avoidance":
+            _check_avoidance(rng, problems, registry, name)
+    except Exception as exc:
+        problems.append(f"interface call failed: {type(exc).__name__}: {exc}")
+    problems += _check_closed_loop(registry, family, name)
+    return problems
+
+
+def _check_closed_loop(registry: Registry, family: str, name: str) -> list[str]:
+    from .api import run
+
+    data = {**REFERENCE_SCENARIO, "components": {family: {"kind": name}}}
+    try:
+        sc = resolve_scenario(data, source=f"conformance scenario with {family} {name!r}", registry=registry)
+        a = run(sc, registry=registry).trajectory
+        b = run(sc, registry=registry).trajectory
+    except Exception as exc:
+        return [f"closed-loop run failed: {type(exc).__name__}: {exc}"]
+    if not a.drop(columns="mode").equals(b.drop(columns="mode")) or not (a["mode"] == b["mode"]).all():
+        return ["two closed-loop runs of the same scenario differ (not deterministic)"]
+    return []
+
+
+def check_all(registry: Registry) -> dict[tuple[str, str], list[str]]:
+    """:func:`check_component` for every registered component."""
+    return {(f, n): check_component(registry, f, n) for f in registry.components for n in registry.names(f)}
