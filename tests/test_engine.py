@@ -7,7 +7,6 @@ import pandas as pd
 import pytest
 
 import usvlab
-from usvlab import ComponentParams
 from usvlab.config import resolve_scenario
 from usvlab.errors import SimulationError
 from usvlab.registry import make_registry

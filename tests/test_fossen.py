@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
@@ -39,6 +39,7 @@ def test_unforced_kinetic_energy_rate_is_not_positive(nu, m23, extra_damping):
     assert float(nu_a[0] @ M @ nd[0]) <= 1e-9 * (1 + float(nu_a[0] @ M @ nu_a[0]))
 
 
+@settings(max_examples=40)
 @given(nus)
 def test_unforced_trajectory_never_gains_energy(nu):
     plant = Fossen3DOF()

@@ -1,6 +1,5 @@
 """Plugin loading through entry points, registration contract, env switches."""
 
-import textwrap
 
 import pluggy
 import pytest

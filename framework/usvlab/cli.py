@@ -21,7 +21,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-SetOpt = Annotated[list[str], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
+SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
 KindOpt = Annotated[Optional[str], typer.Option(help="component name (shortcut for components.<family>.kind)")]
 
 
@@ -73,7 +73,7 @@ def _load(path: Path, overrides: list[str], **kinds: Optional[str]):
 def run(
     scenario: Annotated[Path, typer.Argument(help="scenario file (YAML or TOML)")],
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/<name>)")] = None,
-    set_: SetOpt = [],
+    set_: SetOpt = None,
     plant: KindOpt = None,
     traffic: KindOpt = None,
     guidance: KindOpt = None,
@@ -84,7 +84,7 @@ def run(
     """Run one scenario and write config.yaml, trajectory.parquet, metrics.json and figures."""
     from .api import run as run_api
 
-    sc = _load(scenario, set_, plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
+    sc = _load(scenario, set_ or [], plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
     result = run_api(sc)
     out = out or Path("runs") / sc.name
     result.save(out, figures=figures)
@@ -102,11 +102,11 @@ def run(
 @handle_errors
 def validate(
     scenario: Annotated[Path, typer.Argument(help="scenario file (YAML or TOML)")],
-    set_: SetOpt = [],
+    set_: SetOpt = None,
     show: Annotated[bool, typer.Option(help="print the resolved config")] = False,
 ) -> None:
     """Check a scenario file; print what it resolves to."""
-    sc = _load(scenario, set_)
+    sc = _load(scenario, set_ or [])
     c = sc.components
     typer.echo(
         f"{scenario}: valid scenario {sc.name!r}: {sc.duration:g} s at dt {sc.dt:g} s, "
@@ -124,7 +124,7 @@ def compose(
     from_: Annotated[Optional[Path], typer.Option("--from", help="start from this scenario file")] = None,
     template: Annotated[Optional[str], typer.Option(help="start from a bundled template (see 'usvlab templates')")] = None,
     name: Annotated[Optional[str], typer.Option(help="scenario name")] = None,
-    set_: SetOpt = [],
+    set_: SetOpt = None,
     plant: KindOpt = None,
     traffic: KindOpt = None,
     guidance: KindOpt = None,
@@ -144,7 +144,7 @@ def compose(
         data,
         _kind_overrides(data, plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
         + extra
-        + list(set_),
+        + list(set_ or []),
     )
     sc = resolve_scenario(data, source=f"{base} with overrides")
     dump_scenario(sc, output)
@@ -193,14 +193,14 @@ def compare_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario file")],
     avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo,sbg_srf",
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/compare/<name>)")] = None,
-    set_: SetOpt = [],
+    set_: SetOpt = None,
     jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
     figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
 ) -> None:
     """Run several avoidance policies on one scenario: each run's outputs, a metrics table and overlaid figures."""
     from .batch import compare, default_jobs
 
-    sc = _load(scenario, set_)
+    sc = _load(scenario, set_ or [])
     out = out or Path("runs") / "compare" / sc.name
     outcomes, frame = compare(sc, _policies(avoidance), out, jobs=jobs or default_jobs(), figures=figures)
     _print_outcomes(outcomes, frame, out)
@@ -248,7 +248,7 @@ def montecarlo(
     spec: Annotated[Path, typer.Argument(help="Monte-Carlo spec file (see scenarios/montecarlo/)")],
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/montecarlo/<name>)")] = None,
     runs: Annotated[Optional[int], typer.Option(help="override the number of samples")] = None,
-    set_: SetOpt = [],
+    set_: SetOpt = None,
     jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
     figures: Annotated[bool, typer.Option(help="write every run's PNG figures (slow)")] = False,
 ) -> None:
@@ -258,7 +258,7 @@ def montecarlo(
     from .batch import default_jobs
     from .montecarlo import load_spec, run_batch
 
-    sp = load_spec(spec, ([f"runs={runs}"] if runs else []) + list(set_))
+    sp = load_spec(spec, ([f"runs={runs}"] if runs else []) + list(set_ or []))
     out = out or Path("runs") / "montecarlo" / sp.name
     with Progress(transient=True) as bar:
         task = bar.add_task(f"{sp.name}: {sp.runs} samples x {len(sp.policies)} policies", total=sp.runs * len(sp.policies))

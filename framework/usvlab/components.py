@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict
 from .kinematics import body_to_ned
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .config import ObstacleSpec, OwnShipSpec
+    from .config import ObstacleSpec
 
 Array = NDArray[np.float64]
 

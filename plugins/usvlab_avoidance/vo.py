@@ -94,7 +94,13 @@ class SearchParams(ComponentParams):
 
 
 class _VelocitySearch(AvoidancePolicy):
-    """The common search; subclasses supply the prediction of each candidate."""
+    """The common search; subclasses supply the prediction of each candidate.
+
+    After an avoiding decision, ``last`` holds its diagnostics: the ``V_c``
+    mask over the grid (``free``), the cost without the risk term
+    (``base_cost``), ``f_CPA`` where screened (``nan`` elsewhere), the chosen
+    grid ``index`` and the grid's ``speeds`` and ``courses``.
+    """
 
     modes: ClassVar[tuple[str, ...]] = ("path_following", "avoiding", "no_free_velocity")
     Params: ClassVar[type[SearchParams]] = SearchParams
