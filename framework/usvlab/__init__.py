@@ -23,6 +23,7 @@ from .components import (
     GuidanceLaw,
     Obstacles,
     PlantModel,
+    TrafficContext,
     TrafficModel,
 )
 from .errors import ConfigError, SimulationError, UnknownComponentError, UsvlabError
@@ -34,7 +35,7 @@ __version__ = "0.1.0"
 __all__ = [
     "AvoidanceContext", "AvoidanceDecision", "AvoidancePolicy", "Component", "ComponentParams",
     "ConfigError", "Controller", "GuidanceCommand", "GuidanceLaw", "Metrics", "Obstacles",
-    "PlantModel", "RunResult", "Scenario", "SimulationError", "TrafficModel", "UnknownComponentError",
+    "PlantModel", "RunResult", "Scenario", "SimulationError", "TrafficContext", "TrafficModel", "UnknownComponentError",
     "UsvlabError", "hookimpl", "load_scenario", "make_registry", "resolve_scenario", "run", "wrap_angle",
 ]
 

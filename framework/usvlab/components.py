@@ -53,6 +53,10 @@ class Component(ABC):
     name: ClassVar[str]
     family: ClassVar[str]
     Params: ClassVar[type[ComponentParams]] = ComponentParams
+    #: Params fields holding a component spec ``{kind, params}`` of another family, as
+    #: ``{field: family}``; their params are validated against that component while the
+    #: scenario is loaded, like the top-level components.
+    nested_components: ClassVar[dict[str, str]] = {}
 
     def __init__(self, params: ComponentParams | Mapping[str, Any] | None = None, **kwargs: Any):
         if isinstance(params, ComponentParams) and not kwargs:
@@ -142,10 +146,42 @@ class Obstacles:
         return np.arctan2(self.velocity[:, 1], self.velocity[:, 0])
 
 
+@dataclass(frozen=True)
+class TrafficContext:
+    """What a traffic model may use to build vessels of its own (see :meth:`TrafficModel.bind`).
+
+    Attributes
+    ----------
+    registry
+        The registry the run was built from (to make plants, policies, ...).
+    dt
+        Sampling period ``T`` (s).
+    integrator
+        Name of the engine's integrator.
+    own_length
+        The own ship's hull length (m), for vessels that see it as an obstacle.
+    """
+
+    registry: Any
+    dt: float
+    integrator: str
+    own_length: float = 8.0
+
+
 class TrafficModel(Component):
-    """Motion of the obstacle vessels (non-cooperative: they do not react to the own ship)."""
+    """Motion of the obstacle vessels.
+
+    A closed-form model (constant velocity) implements :meth:`reset` and
+    :meth:`observe` only.  A model whose vessels react to the own ship also
+    implements :meth:`advance`, which the engine calls once per step after
+    the own ship has moved; :meth:`observe` then returns the state reached.
+    """
 
     family: ClassVar[str] = "traffic"
+
+    def bind(self, context: TrafficContext) -> None:
+        """Called once before :meth:`reset` with the run's registry, ``dt`` and integrator."""
+        self.context = context
 
     @abstractmethod
     def reset(self, obstacles: "list[ObstacleSpec]", rng: np.random.Generator) -> None:
@@ -154,6 +190,9 @@ class TrafficModel(Component):
     @abstractmethod
     def observe(self, t: float) -> Obstacles:
         """The obstacle states at time ``t`` (s); ``t`` never decreases between calls."""
+
+    def advance(self, t: float, dt: float, own_eta: Array, own_nu: Array) -> None:
+        """Move the traffic from ``t`` to ``t + dt`` seeing the own ship at ``t`` (``(3,)`` each); no-op by default."""
 
 
 # --------------------------------------------------------------------------- guidance

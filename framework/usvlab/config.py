@@ -33,6 +33,19 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
+class _FlowListDumper(yaml.SafeDumper):
+    """Safe YAML with lists of scalars (points, routes) written inline: ``[-100.0, 100.0]``."""
+
+
+def _represent_list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
+    flat = all(not isinstance(x, (dict, list)) for x in data)
+    points = all(isinstance(x, list) and all(not isinstance(y, (dict, list)) for y in x) for x in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=bool(data) and (flat or points))
+
+
+_FlowListDumper.add_representer(list, _represent_list)
+
+
 def _check_finite_point(p: Point) -> Point:
     if not all(math.isfinite(c) for c in p):
         raise ValueError("coordinates must be finite numbers")
@@ -223,7 +236,7 @@ class Scenario(_Model):
 
     def to_yaml(self) -> str:
         """The fully resolved config as YAML (every default explicit)."""
-        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False, allow_unicode=True)
+        return yaml.dump(self.model_dump(mode="json"), Dumper=_FlowListDumper, sort_keys=False, allow_unicode=True)
 
 
 # --------------------------------------------------------------------------- errors
@@ -370,9 +383,32 @@ def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: 
             problems += _problems(exc, cls.Params, ("components", family, "params"))
             continue
         spec.params = params.model_dump(mode="json")
+        for fname, nested_family in cls.nested_components.items():
+            where = ("components", family, "params", fname)
+            nested, nested_problems = _resolve_component(spec.params.get(fname), nested_family, where, registry)
+            problems += nested_problems
+            if nested is not None:
+                spec.params[fname] = nested
     if problems:
         raise ConfigError(source, problems)
     return scenario
+
+
+def _resolve_component(raw: Any, family: str, where: tuple, registry: Registry) -> tuple[dict | None, list[tuple[str, str]]]:
+    """Validate a nested ``{kind, params}`` against the registry; returns it with params resolved."""
+    try:
+        spec = ComponentSpec.model_validate(raw)
+    except ValidationError as exc:
+        return None, _problems(exc, ComponentSpec, where)
+    try:
+        cls = registry.get(family, spec.kind)
+    except UnknownComponentError as exc:
+        return None, [(_loc(where + ("kind",)), str(exc))]
+    try:
+        params = cls.Params.model_validate(spec.params)
+    except ValidationError as exc:
+        return None, _problems(exc, cls.Params, where + ("params",))
+    return {"kind": spec.kind, "params": params.model_dump(mode="json")}, []
 
 
 def load_scenario(path: str | Path, overrides: Sequence[str] = (), *, registry: Registry | None = None) -> Scenario:

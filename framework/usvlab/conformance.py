@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .components import GuidanceCommand, Obstacles
+from .components import GuidanceCommand, Obstacles, TrafficContext
 from .config import ObstacleSpec, resolve_scenario
 from .registry import Registry
 
@@ -57,8 +57,9 @@ def _check_plant(obj, rng, problems):
         problems.append("eta_dot does not return (n, 3)")
 
 
-def _check_traffic(obj, rng, problems):
+def _check_traffic(obj, rng, problems, registry):
     specs = [ObstacleSpec.model_validate(o) for o in REFERENCE_SCENARIO["obstacles"]]
+    obj.bind(TrafficContext(registry, 0.1, "semi_implicit_euler"))
     obj.reset(specs, rng)
     o = obj.observe(0.0)
     if not isinstance(o, Obstacles):
@@ -68,9 +69,10 @@ def _check_traffic(obj, rng, problems):
         problems.append("observe(0) shapes or names do not match the two obstacles given")
     elif not np.allclose(o.position, [s.position for s in specs]):
         problems.append("observe(0) positions differ from the initial positions")
-    later = obj.observe(5.0)
+    obj.advance(0.0, 0.1, np.array([0.0, 0.0, 0.1]), np.array([3.0, 0.0, 0.0]))
+    later = obj.observe(0.1)
     if not (np.all(np.isfinite(later.position)) and np.all(np.isfinite(later.velocity))):
-        problems.append("observe(5) is not finite")
+        problems.append("observe(0.1) after advance() is not finite")
 
 
 def _check_guidance(obj, rng, problems):
@@ -139,7 +141,7 @@ def check_component(registry: Registry, family: str, name: str) -> list[str]:
         if family == "plant":
             _check_plant(obj, rng, problems)
         elif family == "traffic":
-            _check_traffic(obj, rng, problems)
+            _check_traffic(obj, rng, problems, registry)
         elif family == "guidance":
             _check_guidance(obj, rng, problems)
         elif family == "controller":

@@ -1,7 +1,7 @@
 """The fixed-step simulation loop.
 
 Per step ``k`` at ``t = k T``: traffic -> guidance -> avoidance -> controller
--> record -> plant integration.  Deterministic for a given scenario (all
+-> record -> traffic advance (reactive traffic only) -> plant integration.  Deterministic for a given scenario (all
 randomness comes from a generator seeded with ``scenario.seed``).
 """
 
@@ -15,7 +15,9 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from .components import AvoidanceContext, AvoidancePolicy, Controller, GuidanceLaw, PlantModel, TrafficModel
+from .components import (
+    AvoidanceContext, AvoidancePolicy, Controller, GuidanceLaw, PlantModel, TrafficContext, TrafficModel,
+)
 from .config import Scenario
 from .errors import SimulationError
 from .integrators import INTEGRATORS
@@ -154,6 +156,7 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
     limits = np.array([scenario.engine.max_speed, scenario.engine.max_speed, scenario.engine.max_yaw_rate])
 
     stack.controller.bind(stack.plant)
+    stack.traffic.bind(TrafficContext(registry, dt, scenario.engine.integrator, own.length))
     stack.traffic.reset(list(scenario.obstacles), rng)
     stack.guidance.reset(np.asarray(own.waypoints, dtype=float), float(own.cruise_speed))
     context = avoidance_context(registry, stack.plant, stack.controller, scenario.engine.integrator, dt, own.length, rng)
@@ -203,6 +206,7 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
         if k == n_steps or (scenario.engine.stop_at_goal and stack.guidance.finished):
             break
 
+        _call("traffic", t, stack.traffic.advance, t, dt, eta[0], nu[0])
         eta, nu = _call("plant", t, step, eta, nu, tau)
         if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
             raise SimulationError(

@@ -48,8 +48,20 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
+def _same_traffic(runs: Sequence[Run], scenario: Scenario) -> bool:
+    """True when every run saw the same obstacle motion (non-reactive traffic)."""
+    cols = [obstacle_column(o.name, f) for o in scenario.obstacles for f in ("x", "y")]
+    n = min(len(df) for _, df in runs)
+    ref = runs[0][1][cols].to_numpy()[:n]
+    return all(np.allclose(df[cols].to_numpy()[:n], ref) for _, df in runs[1:])
+
+
 def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snapshot_times: Sequence[float] | None = None) -> Path:
-    """Trajectory chart: planned path, own tracks of every run, obstacle tracks, vessel snapshots with domains."""
+    """Trajectory chart: planned path, own tracks of every run, obstacle tracks, vessel snapshots with domains.
+
+    When the obstacles react to the own ship their tracks differ between runs
+    and are drawn per run, in the run's colour.
+    """
     fig = Figure(figsize=(7.5, 7.0))
     ax = fig.add_subplot()
     wp = np.asarray(scenario.own_ship.waypoints)
@@ -57,9 +69,13 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
     longest = max(runs, key=lambda r: r[1]["t"].iloc[-1])[1]
     times = list(snapshot_times) if snapshot_times is not None else _snapshot_times(scenario, float(longest["t"].iloc[-1]))
     d_min = scenario.evaluation.d_min
+    shared = _same_traffic(runs, scenario)
+    traffic_runs = [("", longest, "0.3")] if shared else [(f" ({lb})", df, COLORS[i % len(COLORS)]) for i, (lb, df) in enumerate(runs)]
     for j, o in enumerate(scenario.obstacles):
-        ax.plot(longest[obstacle_column(o.name, "y")], longest[obstacle_column(o.name, "x")], color="0.3",
-                ls=OBSTACLE_STYLES[j % 4], lw=1, label=f"{o.name} track")
+        for suffix, df, color in traffic_runs:
+            ax.plot(df[obstacle_column(o.name, "y")], df[obstacle_column(o.name, "x")], color=color,
+                    ls=OBSTACLE_STYLES[(j + 1) % 4] if not shared else OBSTACLE_STYLES[j % 4], lw=1,
+                    label=f"{o.name} track{suffix}")
     for i, (label, df) in enumerate(runs):
         color = COLORS[i % len(COLORS)]
         ax.plot(df["y"], df["x"], color=color, lw=1.6, label=f"USV ({label})")
@@ -70,12 +86,16 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
             ax.add_patch(Polygon(hull_outline(row.x, row.y, row.psi, scenario.own_ship.length), closed=True,
                                  fc=color, ec="k", lw=0.5, alpha=0.8))
     for t in times:
+        for _, df, color in traffic_runs:
+            if t > df["t"].iloc[-1] + 1e-9:
+                continue
+            row = _row_at(df, t)
+            for o in scenario.obstacles:
+                n, e = row[obstacle_column(o.name, "x")], row[obstacle_column(o.name, "y")]
+                ax.add_patch(Polygon(hull_outline(n, e, row[obstacle_column(o.name, "course")], o.length), closed=True,
+                                     fc="0.5", ec=color if not shared else "k", lw=0.8 if not shared else 0.5))
+                ax.add_patch(Circle((e, n), d_min, fill=False, ec=color if not shared else "0.4", ls=":", lw=0.8))
         row = _row_at(longest, t)
-        for o in scenario.obstacles:
-            n, e = row[obstacle_column(o.name, "x")], row[obstacle_column(o.name, "y")]
-            ax.add_patch(Polygon(hull_outline(n, e, row[obstacle_column(o.name, "course")], o.length), closed=True,
-                                 fc="0.5", ec="k", lw=0.5))
-            ax.add_patch(Circle((e, n), d_min, fill=False, ec="0.4", ls=":", lw=0.8))
         ax.annotate(f"t={t:.0f}s", (row.y, row.x), textcoords="offset points", xytext=(6, -10), fontsize=7, color="0.2")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("east y [m]")

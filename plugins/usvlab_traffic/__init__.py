@@ -1,6 +1,7 @@
-"""Obstacle traffic: constant velocity (eq. 13 of the paper).
+"""Obstacle traffic.
 
-Registered as the traffic model ``constant_velocity``.
+* ``constant_velocity``: eq. (13) of the paper.
+* ``reactive``: every obstacle runs its own guidance, avoidance and control stack.
 """
 
 from __future__ import annotations
@@ -37,4 +38,7 @@ class ConstantVelocity(TrafficModel):
 
 @usvlab.hookimpl
 def usvlab_register_traffic(register):
+    from .reactive import ReactiveTraffic
+
     register(ConstantVelocity)
+    register(ReactiveTraffic)
