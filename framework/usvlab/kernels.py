@@ -57,14 +57,15 @@ def outside_tvo(p_a, v, p_b, v_b, radius, horizon, restricted, free_out):
     n, m = v.shape[0], p_b.shape[0]
     eps2 = EPS_SPEED * EPS_SPEED
     finite = horizon < math.inf
+    for j in range(m):
+        if math.hypot(p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1]) < radius:
+            free_out[:] = False  # inside a position obstacle: every velocity is in the TVO
+            return
     for i in range(n):
         ok = True
         for j in range(m):
             dx, dy = p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1]
             wx, wy = v[i, 0] - v_b[j, 0], v[i, 1] - v_b[j, 1]
-            if math.hypot(dx, dy) < radius:
-                ok = False
-                break
             w2 = wx * wx + wy * wy
             along = dx * wx + dy * wy
             t = along / w2 if w2 > eps2 else 0.0

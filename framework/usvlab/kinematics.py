@@ -18,7 +18,9 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
     """Wrap an angle (rad) to ``(-pi, pi]``; a float for scalar input, an array otherwise."""
     if isinstance(angle, (float, int)):
         return math.pi - math.fmod(math.fmod(math.pi - angle, TWO_PI) + TWO_PI, TWO_PI)
-    w = np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), TWO_PI)
+    if not isinstance(angle, np.ndarray):
+        angle = np.asarray(angle, dtype=float)
+    w = np.pi - np.mod(np.pi - angle, TWO_PI)
     return float(w) if w.ndim == 0 else w
 
 
@@ -48,7 +50,8 @@ def body_to_ned(psi: ArrayLike, nu: ArrayLike) -> NDArray[np.float64]:
     psi = np.asarray(psi, dtype=float)
     nu = np.asarray(nu, dtype=float)
     c, s = np.cos(psi), np.sin(psi)
-    out = np.empty(np.broadcast_shapes(nu.shape, psi.shape + (3,)))
+    shape = nu.shape if nu.shape[:-1] == psi.shape else np.broadcast_shapes(nu.shape, psi.shape + (3,))
+    out = np.empty(shape)
     out[..., 0] = c * nu[..., 0] - s * nu[..., 1]
     out[..., 1] = s * nu[..., 0] + c * nu[..., 1]
     out[..., 2] = nu[..., 2]

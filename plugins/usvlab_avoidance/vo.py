@@ -116,7 +116,8 @@ class _VelocitySearch(AvoidancePolicy):
         n_half = int(math.floor(p.course_window / step + 1e-9))
         # starboard first: equal costs are resolved towards a starboard alteration (rules 8, 14-15)
         offsets = step * np.arange(n_half, -n_half - 1, -1)
-        su, so = np.meshgrid(speeds, offsets, indexing="ij")
+        self.speed_values, self.course_offsets = speeds, offsets
+        su, so = np.meshgrid(speeds, offsets, indexing="ij")  # speed-major: index = i_speed * n_courses + i_course
         self.grid_speeds, self.grid_offsets = su.ravel(), so.ravel()
         self._restricted = np.array([Encounter[e.upper()] for e in p.restricted_encounters], dtype=np.int8)
         self._latched: dict[str, int] = {}
@@ -164,17 +165,19 @@ class _VelocitySearch(AvoidancePolicy):
             self._latched.clear()
             return pf
 
-        # Steps 2-3: the grid V_l around the present course (eq. 10, Fig. 6)
+        # Steps 2-3: the grid V_l around the present course (eq. 10, Fig. 6), speed-major
         gs = self.grid_speeds
-        gc = wrap_angle(eta[2] + self.grid_offsets)
+        courses = wrap_angle(eta[2] + self.course_offsets)
+        gc = np.tile(courses, len(self.speed_values))
         # Step 1: V_c, outside the TVO (present geometry, eq. 9) and COLREG-compliant
-        v_lin = course_velocity(gs, gc)
+        v_lin = (self.speed_values[:, None, None] * course_velocity(1.0, courses)[None, :, :]).reshape(-1, 2)
         if p.colregs:
             restricted = self._restricted_obstacles(eta, nu, obstacles)
         else:
             restricted = np.zeros(len(obstacles), dtype=bool)
         free = self.free_velocities(eta[:2], v_lin, obstacles, restricted)
-        base = p.alpha * (gs - u_d) ** 2 + p.beta * wrap_angle(gc - psi_d) ** 2
+        base = ((p.alpha * (self.speed_values - u_d) ** 2)[:, None]
+                + (p.beta * wrap_angle(courses - psi_d) ** 2)[None, :]).ravel()
         # Step 4: the cost of eq. (16) over V_c ∩ V_l
         if free.any():
             i, f_cpa = self._cheapest(eta, nu, obstacles, gs, gc, base, np.nonzero(free)[0])
