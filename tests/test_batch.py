@@ -69,3 +69,37 @@ def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
         assert figures[key] > 0
     assert set(figures["pvo_decision_ms"]) == {"1", "4", "16", "64"}
     assert figures["grid_candidates"] == 17 * 89  # [0, 8] m/s every 0.5, psi +- 1.57 rad every 2 deg
+
+
+def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(tmp_path):
+    import yaml
+
+    from usvlab.batch import parse_vary, sweep
+
+    sc = load_scenario(HEAD_ON, ["duration=30"])
+    vary = parse_vary(["components.avoidance.params.obstacle_domain_radius=12,13", "components.avoidance.params.gamma=20,40"])
+    assert vary[1] == ("components.avoidance.params.gamma", [20, 40])
+    outcomes, frame = sweep(sc, ["pvo", "sbg_srf"], vary, tmp_path, jobs=1)
+    assert len(outcomes) == 8
+    ok = frame[frame["status"] == "ok"]
+    assert set(ok["avoidance"]) == {"pvo"} and len(ok) == 4
+    assert frame.loc[frame["avoidance"] == "sbg_srf", "status"].str.startswith("failed: invalid configuration").all()
+    assert all("unknown field 'gamma'" in o.error for o in outcomes if o.avoidance == "sbg_srf")
+    for o in outcomes:
+        if o.ok:
+            params = yaml.safe_load((o.out_dir / "config.yaml").read_text())["components"]["avoidance"]["params"]
+            row = frame[(frame["setting"] == o.out_dir.parent.name) & (frame["avoidance"] == "pvo")].iloc[0]
+            assert params["obstacle_domain_radius"] == row["components.avoidance.params.obstacle_domain_radius"]
+            assert params["gamma"] == row["components.avoidance.params.gamma"]
+    md = (tmp_path / "sweep.md").read_text()
+    assert md.splitlines()[0].split("|")[2].strip() == "obstacle_domain_radius"
+    assert pd.read_csv(tmp_path / "sweep.csv").shape[0] == 8
+
+
+def test_sweep_command(usvlab_cmd, tmp_path):
+    p = subprocess.run([*usvlab_cmd, "sweep", str(HEAD_ON), "--vary", "components.avoidance.params.obstacle_domain_radius=12,13",
+                        "--avoidance", "pvo", "--out", str(tmp_path), "--set", "duration=30"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.count("| pvo") == 2
+    bad = subprocess.run([*usvlab_cmd, "sweep", str(HEAD_ON), "--vary", "novalues"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "dotted.path=v1,v2" in bad.stderr

@@ -126,13 +126,19 @@ def default_jobs() -> int:
     return max(1, min(os.cpu_count() or 1, 4))
 
 
+def one_line(message: str, limit: int = 200) -> str:
+    """A message folded to one line for a table cell (the full text is in the run's error.txt)."""
+    text = " ".join(message.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def metrics_frame(outcomes: Sequence[Outcome]) -> pd.DataFrame:
     """One row per run with every metric (per-obstacle distances as ``min_distance.<name>``)."""
     rows = []
     for o in outcomes:
         row: dict[str, Any] = {"scenario": o.scenario, "avoidance": o.avoidance}
         if o.metrics is None:
-            row["status"] = f"failed: {o.error}"
+            row["status"] = "failed: " + one_line(o.error or "")
         else:
             for k, v in o.metrics.items():
                 if k == "min_distance_by_obstacle":
@@ -146,16 +152,7 @@ def metrics_frame(outcomes: Sequence[Outcome]) -> pd.DataFrame:
 def markdown_table(frame: pd.DataFrame) -> str:
     """The comparison table of :data:`TABLE_COLUMNS` as Markdown."""
     cols = [c for c, _ in TABLE_COLUMNS if c in frame.columns]
-    view = frame[cols].rename(columns=dict(TABLE_COLUMNS))
-
-    def fmt(v: Any) -> Any:
-        if isinstance(v, float):
-            return "-" if math.isnan(v) else f"{v:.2f}"
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        return "-" if v is None else v
-
-    return view.map(fmt).to_markdown(index=False) + "\n"
+    return markdown_table_of(frame[cols], dict(TABLE_COLUMNS))
 
 
 def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> tuple[Path, Path]:
@@ -184,3 +181,85 @@ def compare(
         runs = [(o.avoidance, pd.read_parquet(o.out_dir / "trajectory.parquet")) for o in ok]
         save_run_figures(runs, scenario, out_dir)
     return outcomes, frame
+
+
+def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
+    """``path=v1,v2,...`` items as ``(path, [values])``; values are YAML scalars."""
+    import yaml
+
+    out = []
+    for item in items:
+        if "=" not in item:
+            raise UsvlabError(f"--vary needs dotted.path=v1,v2,... (got {item!r})")
+        key, raw = item.split("=", 1)
+        values = [yaml.safe_load(v) for v in raw.split(",") if v.strip()]
+        if not values:
+            raise UsvlabError(f"--vary {key}: no values")
+        out.append((key.strip(), values))
+    return out
+
+
+def sweep(
+    scenario: Scenario, policies: Sequence[str], vary: Sequence[tuple[str, Sequence[Any]]], out_dir: Path, *,
+    jobs: int = 1, figures: bool = False,
+) -> tuple[list[Outcome], pd.DataFrame]:
+    """Every combination of the ``vary`` values (a Cartesian product) with every policy.
+
+    Writes each run to ``out_dir/<combination>/<policy>``, and ``sweep.csv`` /
+    ``sweep.md`` with one row per run: the varied values, then the metrics.
+    A combination a policy cannot take (an unknown parameter, an invalid value)
+    fails that run with the reason; the others go on.
+    """
+    import itertools
+
+    out_dir = Path(out_dir)
+    base = scenario.model_dump(mode="json")
+    keys = [k for k, _ in vary]
+    combos = list(itertools.product(*[v for _, v in vary])) or [()]
+    tasks, settings = [], []
+    for combo in combos:
+        label = "_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"
+        for pol in policies:
+            ov = [f"components.avoidance.kind={pol}"]
+            if scenario.components.avoidance.kind != pol:
+                ov.append("components.avoidance.params={}")
+            data = apply_overrides(base, ov)
+            try:
+                data = apply_overrides(data, [f"{k}={v}" for k, v in zip(keys, combo)])
+            except UsvlabError:
+                pass  # reported by the run itself, through resolve_scenario
+            tasks.append((scenario.name, pol, data, out_dir / label / pol))
+            settings.append(dict(zip(keys, combo)))
+    outcomes = _execute(tasks, jobs, figures)
+    frame = metrics_frame(outcomes)
+    frame.insert(2, "setting", [o.out_dir.parent.name for o in outcomes])
+    for i, k in enumerate(keys):
+        frame.insert(3 + i, k, [s[k] for s in settings])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out_dir / "sweep.csv") as tmp:
+        frame.to_csv(tmp, index=False)
+    view = frame.copy()
+    md_cols = ["avoidance", *keys, *[c for c, _ in TABLE_COLUMNS if c not in ("scenario", "avoidance")]]
+    names = dict(TABLE_COLUMNS) | {k: k.rsplit(".", 1)[-1] for k in keys}
+    view = view[[c for c in md_cols if c in view.columns]]
+    atomic_write_text(out_dir / "sweep.md", markdown_table_of(view, names))
+    return outcomes, frame
+
+
+INTEGER_COLUMNS = {"course_alterations", "small_alterations"}
+
+
+def markdown_table_of(view: pd.DataFrame, names: dict[str, str]) -> str:
+    """``view`` as a Markdown table: floats with two decimals, booleans as yes/no, missing as '-'."""
+
+    def fmt(v: Any, integer: bool) -> Any:
+        if isinstance(v, float):
+            if math.isnan(v):
+                return "-"
+            return f"{v:.0f}" if integer else f"{v:.2f}"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        return "-" if v is None else v
+
+    cells = pd.DataFrame({c: [fmt(v, c in INTEGER_COLUMNS) for v in view[c]] for c in view.columns})
+    return cells.rename(columns=names).to_markdown(index=False, disable_numparse=True) + "\n"

@@ -206,6 +206,30 @@ def compare_cmd(
     _print_outcomes(outcomes, frame, out)
 
 
+@app.command("sweep")
+@handle_errors
+def sweep_cmd(
+    scenario: Annotated[Path, typer.Argument(help="scenario file")],
+    vary: Annotated[list[str], typer.Option(help="dotted.path=v1,v2,... (repeatable; Cartesian product)")],
+    avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo",
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/sweep/<name>)")] = None,
+    set_: SetOpt = None,
+    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    figures: Annotated[bool, typer.Option(help="write every run's PNG figures")] = False,
+) -> None:
+    """Parameter study: every combination of the --vary values with every policy, one table."""
+    from .batch import default_jobs, parse_vary, sweep
+
+    sc = _load(scenario, set_ or [])
+    out = out or Path("runs") / "sweep" / sc.name
+    outcomes, _ = sweep(sc, _policies(avoidance), parse_vary(vary), out, jobs=jobs or default_jobs(), figures=figures)
+    typer.echo((out / "sweep.md").read_text())
+    for o in outcomes:
+        if not o.ok:
+            typer.echo(f"warning: {o.out_dir.parent.name} [{o.avoidance}] failed: {o.error}", err=True)
+    typer.echo(f"outputs in {out}")
+
+
 PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
 READINGS = {"ned": "paper", "enu": "paper_enu"}
 

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .batch import Outcome, _execute
+from .batch import Outcome, _execute, one_line
 from .colregs import Encounter, classify
 from .config import Scenario, apply_overrides, load_scenario, read_config_file
 from .errors import ConfigError
@@ -179,7 +179,7 @@ def run_batch(spec: MonteCarloSpec, out_dir: Path, *, jobs: int = 1, figures: bo
     for o in outcomes:
         row: dict[str, Any] = {"sample": o.scenario, "avoidance": o.avoidance, "encounter": labels[o.scenario]}
         if o.metrics is None:
-            row["status"] = f"failed: {o.error}"
+            row["status"] = "failed: " + one_line(o.error or "")
         else:
             m = dict(o.metrics)
             m.pop("min_distance_by_obstacle")
