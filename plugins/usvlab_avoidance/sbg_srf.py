@@ -23,8 +23,8 @@ around the obstacle:
 
 ``phi`` bearing from the obstacle to the vessel, ``e = r0 - rho`` radial error,
 ``-atan(v/u)`` sideslip compensation, ``lambda = -1`` keeps the obstacle to
-port (a starboard manoeuvre, chosen in head-on and give-way crossing
-encounters) and ``+1`` to starboard; ``k`` compensates the obstacle's radial
+port (a starboard manoeuvre, chosen in head-on and crossing encounters: rules
+14, 15 and 17(c)) and ``+1`` to starboard; ``k`` compensates the obstacle's radial
 velocity ``v0`` (its velocity component along the line from the obstacle to
 the vessel, positive when it closes in): the root with the sign of ``v0`` of
 ``a k^2 + b k + c = 0``, ``a = U^2 - v0^2``, ``b = -2 v0^2 e``,
@@ -81,9 +81,9 @@ class SBGSRF(AvoidancePolicy):
         lookahead: float = Field(40.0, gt=0, description="look-ahead distance Delta of the circle-following LOS, m")
         direction: Literal["colregs", "nearest", "port", "starboard"] = Field(
             "colregs",
-            description="how lambda is chosen at a switch: 'colregs' starboard manoeuvre in head-on and give-way "
-            "crossing, otherwise the side nearer the path-following heading; 'nearest' always the nearer side; "
-            "'starboard'/'port' the manoeuvre side fixed",
+            description="how lambda is chosen at a switch: 'colregs' starboard manoeuvre in head-on and crossing "
+            "encounters (rules 14, 15, 17(c)), the side nearer the path-following heading when overtaking or "
+            "overtaken; 'nearest' always the nearer side; 'starboard'/'port' the manoeuvre side fixed",
         )
         sectors: EncounterSectors = Field(default_factory=EncounterSectors, description="encounter classification sectors")
 
@@ -147,7 +147,7 @@ class SBGSRF(AvoidancePolicy):
             v_a = body_to_ned(np.array([eta[2]]), nu[None, :])[0, :2]
             code = classify(eta[:2], eta[2], v_a, obstacles.position[j : j + 1], obstacles.course[j : j + 1],
                             obstacles.velocity[j : j + 1], p.sectors)[0]
-            if code in (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY):
+            if code in (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY, Encounter.CROSSING_STAND_ON):
                 self.lam = -1.0
                 return
         phi = math.atan2(n_hat[1], n_hat[0])
