@@ -74,6 +74,11 @@ def _run_one(data: dict[str, Any], source: str, out_dir: str, figures: bool) -> 
     return None, msg
 
 
+def policy_switch(current_kind: str, policy: str) -> list[str]:
+    """Overrides that select ``policy``: its own defaults unless it is the scenario's policy already."""
+    return [f"components.avoidance.kind={policy}"] + ([] if current_kind == policy else ["components.avoidance.params={}"])
+
+
 def run_policies(
     scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True,
     policy_overrides: dict[str, Sequence[str]] | None = None,
@@ -87,10 +92,7 @@ def run_policies(
     tasks = []
     base = scenario.model_dump(mode="json")
     for pol in policies:
-        ov = [f"components.avoidance.kind={pol}"]
-        if scenario.components.avoidance.kind != pol:
-            ov.append("components.avoidance.params={}")
-        ov += list((policy_overrides or {}).get(pol, ()))
+        ov = policy_switch(scenario.components.avoidance.kind, pol) + list((policy_overrides or {}).get(pol, ()))
         tasks.append((scenario.name, pol, apply_overrides(base, ov), Path(out_dir) / pol))
     return _execute(tasks, jobs, figures)
 
@@ -220,10 +222,7 @@ def sweep(
     for combo in combos:
         label = "_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"
         for pol in policies:
-            ov = [f"components.avoidance.kind={pol}"]
-            if scenario.components.avoidance.kind != pol:
-                ov.append("components.avoidance.params={}")
-            data = apply_overrides(base, ov)
+            data = apply_overrides(base, policy_switch(scenario.components.avoidance.kind, pol))
             try:
                 data = apply_overrides(data, [f"{k}={v}" for k, v in zip(keys, combo)])
             except UsvlabError:

@@ -24,6 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .components import GuidanceCommand, Obstacles
+from .batch import policy_switch
 from .engine import bound_policy
 from .integrators import semi_implicit_euler
 from .kinematics import course_velocity
@@ -103,7 +104,7 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dic
     for name in ("pvo", "vo", "sbg_srf", "none"):
         if quick and name != "pvo":
             continue
-        overrides = [f"components.avoidance.kind={name}"] + ([] if name == "pvo" else ["components.avoidance.params={}"])
+        overrides = policy_switch("pvo", name)  # the Table 4 scenario's own policy is pvo
         run(template_path("paper/multi_vessel"), overrides, registry=registry)  # warm-up
         vals = []
         for _ in range(1 if quick else 3):

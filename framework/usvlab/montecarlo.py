@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .batch import Outcome, _execute, one_line
+from .batch import Outcome, _execute, one_line, policy_switch
 from .colregs import Encounter, classify
 from .config import Scenario, apply_overrides, load_scenario, read_config_file
 from .errors import ConfigError
@@ -169,9 +169,7 @@ def run_batch(spec: MonteCarloSpec, out_dir: Path, *, jobs: int = 1, figures: bo
     tasks = []
     for s in samples:
         for pol in spec.policies:
-            ov = [f"components.avoidance.kind={pol}"]
-            if base.components.avoidance.kind != pol:
-                ov.append("components.avoidance.params={}")
+            ov = policy_switch(base.components.avoidance.kind, pol)
             tasks.append((s["name"], pol, apply_overrides(s, ov), out_dir / "runs" / s["name"] / pol))
     outcomes = _execute(tasks, jobs, figures, progress)
     labels = {s["name"]: encounter_label(s) for s in samples}
