@@ -78,7 +78,10 @@ def test_multi_vessel_srf_baseline(results):
     df = results["multi_vessel", "sbg_srf"].trajectory
     assert not m.collided
     assert m.min_distance_by_obstacle["OV1"] >= D_MIN
-    assert (df["mode"].astype(str) == "collision_avoidance").any()
+    # one obstacle at a time: the set task is first about OV2, then switches to OV1
+    targets = [t for t in df["avoidance_target"].astype(str) if t]
+    assert targets[0] == "OV2" and "OV1" in targets
+    assert (df.loc[df["avoidance_target"].astype(str) != "", "mode"].astype(str) == "collision_avoidance").all()
 
 
 def test_pvo_compiled_and_reference_closed_loops_agree():

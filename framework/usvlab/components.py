@@ -302,12 +302,14 @@ class AvoidanceContext:
 
 @dataclass(frozen=True)
 class AvoidanceDecision:
-    """The reference sent to the controller, and the mode the policy is in."""
+    """The reference sent to the controller, the mode the policy is in and, optionally,
+    the obstacle the decision is about (recorded in the ``avoidance_target`` column)."""
 
     speed: float
     course: float
     mode: str
     yaw_rate: float = 0.0
+    target: str | None = None
 
 
 class AvoidancePolicy(Component):

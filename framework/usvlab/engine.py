@@ -69,6 +69,7 @@ class Recorder:
         self.waypoint = np.zeros(n_rows, dtype=np.int32)
         self.goal_reached = np.zeros(n_rows, dtype=bool)
         self.modes = np.empty(n_rows, dtype=object)
+        self.targets = np.full(n_rows, "", dtype=object)
         self.n = 0
 
     def frame(self, mode_categories: tuple[str, ...]) -> pd.DataFrame:
@@ -78,6 +79,7 @@ class Recorder:
         cols.update({c: self.tau[:n, i] for i, c in enumerate(("tau_u", "tau_v", "tau_r"))})
         cats = list(dict.fromkeys([*mode_categories, *self.modes[:n]]))
         cols["mode"] = pd.Categorical(self.modes[:n], categories=cats)
+        cols["avoidance_target"] = pd.Categorical(self.targets[:n])
         cols["waypoint"] = self.waypoint[:n]
         cols["goal_reached"] = self.goal_reached[:n]
         for j, name in enumerate(self.names):
@@ -196,6 +198,8 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
         rec.waypoint[k] = stack.guidance.active_leg
         rec.goal_reached[k] = stack.guidance.finished
         rec.modes[k] = decision.mode
+        if decision.target is not None:
+            rec.targets[k] = decision.target
         if n_obs:
             o = rec.obstacles[k]
             o[:, 0:2] = obstacles.position

@@ -134,7 +134,8 @@ class SBGSRF(AvoidancePolicy):
                 self._switch(j, eta, nu, obstacles, rho, n_hat, U, beta, psi_los)
         phi = math.atan2(n_hat[1], n_hat[0])
         v0 = float(obstacles.velocity[j] @ n_hat)
-        return AvoidanceDecision(u_d, self._heading(rho, phi, U, beta, v0, self.lam), "collision_avoidance")
+        return AvoidanceDecision(u_d, self._heading(rho, phi, U, beta, v0, self.lam), "collision_avoidance",
+                                 target=self.target)
 
     def _switch(self, j, eta, nu, obstacles, rho, n_hat, U, beta, psi_los):
         """Activate the set task for obstacle ``j`` and choose the direction ``lambda`` once."""
