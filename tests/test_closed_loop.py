@@ -71,3 +71,18 @@ def test_waypoint_switching_by_acceptance_circle():
     assert df["goal_reached"].iloc[-1]
     gx, gy = df[["x", "y"]].iloc[-1]
     assert math.hypot(200 - gx, 200 - gy) <= 10.0
+
+
+def test_switch_on_passing_catches_a_missed_acceptance_circle():
+    # start 30 m abeam of the path with a short route: the circle of the goal is missed
+    base = {
+        "name": "miss", "duration": 60.0,
+        "own_ship": {"position": [0.0, 30.0], "course": 0.0, "speed": 4.0, "waypoints": [[0.0, 0.0], [40.0, 0.0]]},
+    }
+    strict = usvlab.run(resolve_scenario(base)).metrics
+    base["components"] = {"guidance": {"kind": "los", "params": {"switch_on_passing": True}}}
+    lenient = usvlab.run(resolve_scenario(base))
+    assert not strict.reached_goal
+    assert lenient.metrics.reached_goal
+    row = lenient.trajectory[lenient.trajectory["goal_reached"]].iloc[0]
+    assert row["x"] >= 40.0 - 0.5  # it passed the waypoint's normal line

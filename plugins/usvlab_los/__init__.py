@@ -33,7 +33,8 @@ class LOS(GuidanceLaw):
     """Lookahead-based LOS: ``psi_d = psi_p + atan(-e / Delta)`` (eq. 17).
 
     The active waypoint ``P_k`` switches to ``P_{k+1}`` once the ship is inside
-    its acceptance circle of radius ``R`` (eq. 18).  After the last waypoint,
+    its acceptance circle of radius ``R`` (eq. 18), or, with
+    ``switch_on_passing``, once it has passed the waypoint along the leg.  After the last waypoint,
     ``after_last="hold_course"`` keeps following the last leg's line,
     ``"stop"`` commands zero speed.
     """
@@ -45,6 +46,11 @@ class LOS(GuidanceLaw):
         acceptance_radius: float = Field(10.0, gt=0, description="acceptance circle radius R, m (Table 2, eq. 18)")
         after_last: Literal["hold_course", "stop"] = Field(
             "hold_course", description="behaviour once the last waypoint is reached"
+        )
+        switch_on_passing: bool = Field(
+            False,
+            description="also switch when the ship passes the line through the waypoint normal to the leg "
+            "(for routes sailed with detours; off by default: eq. 18 alone)",
         )
 
     def reset(self, route, speed):
@@ -65,7 +71,12 @@ class LOS(GuidanceLaw):
         if self._finished:
             return
         wp = self.route[self._k]
-        if (wp[0] - eta[0]) ** 2 + (wp[1] - eta[1]) ** 2 <= self.params.acceptance_radius**2:
+        reached = (wp[0] - eta[0]) ** 2 + (wp[1] - eta[1]) ** 2 <= self.params.acceptance_radius**2
+        if not reached and self.params.switch_on_passing:
+            a = self.route[self._k - 1]
+            leg = wp - a
+            reached = float((eta[:2] - a) @ leg) >= float(leg @ leg)
+        if reached:
             if self._k < len(self.route) - 1:
                 self._k += 1
             else:
