@@ -44,6 +44,7 @@ def test_bad_inputs_exit_nonzero_without_traceback(usvlab_cmd, tmp_path):
         (["run", CROSSING, "--avoidance", "nonee"], "Did you mean 'none'"),
         (["validate", CROSSING, "--set", "components.guidance.params.lookahed=3"], "did you mean 'lookahead'"),
         (["validate", tmp_path / "missing.yaml"], "file not found"),
+        (["run", CROSSING, "--out", bad / "sub", "--no-figures"], "cannot write the outputs"),
     ]
     for args, needle in cases:
         p = usv(usvlab_cmd, *args)

@@ -43,6 +43,9 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             _fail(str(exc), 3)
         except UsvlabError as exc:
             _fail(str(exc), 2)
+        except OSError as exc:  # unwritable output folder, a file where a folder should be, full disk
+            where = f" ({exc.filename})" if exc.filename else ""
+            _fail(f"cannot write the outputs: {exc.strerror or exc}{where}", 4)
 
     return wrapper
 
