@@ -61,7 +61,8 @@ def test_compose_mixes_components_and_validates(usvlab_cmd, tmp_path):
     data = yaml.safe_load(out.read_text())
     assert data["name"] == "mixed" and data["engine"]["integrator"] == "rk4"
     assert data["components"]["guidance"] == {"kind": "ilos", "params": {
-        "lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course", "integral_gain": 0.2}}
+        "lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course", "switch_on_passing": False,
+        "integral_gain": 0.2}}
     assert "m11" in data["components"]["plant"]["params"]
     v = usv(usvlab_cmd, "validate", out)
     assert v.returncode == 0 and "valid scenario 'mixed'" in v.stdout
