@@ -25,7 +25,8 @@ def problems(exc: ConfigError) -> dict[str, str]:
 def test_defaults_are_filled_and_explicit(crossing_dict):
     sc = resolve_scenario(crossing_dict)
     assert sc.components.guidance.kind == "los"
-    assert sc.components.guidance.params == {"lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course"}
+    assert sc.components.guidance.params == {"lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course",
+                                             "switch_on_passing": False}
     assert sc.components.plant.params["m33"] == 19703.0
     assert sc.own_ship.cruise_speed == 4.0
     assert sc.engine.integrator == "semi_implicit_euler"

@@ -77,6 +77,11 @@ def rotate_scene(theta, own_heading, u, obs_list):
 def test_choice_rotates_with_the_scene(shared_registry, name, sc, theta):
     heading, u, obs_list = sc
     assume(all(math.hypot(o[0], o[1]) > 25.0 for o in obs_list))
+    if name == "sbg_srf":
+        # away from SRF's switching surface sigma_dot = 0, where any rounding decides the mode
+        near = min(obs_list, key=lambda o: math.hypot(o[0], o[1]))
+        rel_v = course_velocity(u, heading) - course_velocity(near[3], near[2])
+        assume(abs(-(near[0] * rel_v[0] + near[1] * rel_v[1]) / math.hypot(near[0], near[1])) > 1e-6)
     pol_a, pol_b = make(shared_registry, name), make(shared_registry, name)
     nu = np.array([u, 0.0, 0.0])
     eta0, obs0 = rotate_scene(0.0, heading, u, obs_list)
