@@ -84,7 +84,9 @@ def test_batch_runs_every_policy_on_the_same_samples(tmp_path):
     none_md = runs[runs.avoidance == "none"].set_index("sample")["min_distance"]
     assert none["paired_min_distance_diff_mean"] == pytest.approx((none_md - pvo_md).mean())
     assert none["paired_ci_low"] <= none["paired_min_distance_diff_mean"] <= none["paired_ci_high"]
-    assert (tmp_path / "summary.md").read_text().count("| pvo |") == 1
+    md = (tmp_path / "summary.md").read_text()
+    assert md.count("| pvo |") == 2  # the main table and the table by number of obstacles
+    assert "By number of obstacles" in md
     assert (tmp_path / "min_distance.png").exists()
     for s in ("t_0000", "t_0001", "t_0002"):
         assert (tmp_path / "runs" / s / "pvo" / "metrics.json").exists()

@@ -268,6 +268,19 @@ def summary_markdown(spec: MonteCarloSpec, summary: pd.DataFrame, frame: pd.Data
             f"{r['path_length_mean']:.0f} | {r['time_in_avoidance_mean']:.1f} | "
             f"{r['course_alterations_mean']:.1f} ({r['small_alterations_mean']:.1f}) |"
         )
+    ok = frame[frame["status"] == "ok"].copy()
+    if len(ok):
+        ok["obstacles"] = ok["encounter"].str.count(r"\+") + 1
+        lines += ["", "By number of obstacles (collision / d_min violated / mean min distance):", "",
+                  "| policy | " + " | ".join(f"{n} obstacle(s)" for n in sorted(ok["obstacles"].unique())) + " |",
+                  "|---|" + "---|" * ok["obstacles"].nunique()]
+        for pol in summary["policy"]:
+            cells = []
+            for n in sorted(ok["obstacles"].unique()):
+                f = ok[(ok["avoidance"] == pol) & (ok["obstacles"] == n)]
+                cells.append(f"{100 * f['collided'].mean():.1f} % / {100 * f['safety_violated'].mean():.1f} % / "
+                             f"{f['min_distance'].mean():.2f} m (n={len(f)})" if len(f) else "-")
+            lines.append(f"| {pol} | " + " | ".join(cells) + " |")
     enc = frame.drop_duplicates("sample")["encounter"].str.split("+")
     by_type = enc.explode().value_counts()
     by_count = enc.str.len().value_counts().sort_index()
