@@ -222,11 +222,9 @@ def sweep(
     for combo in combos:
         label = "_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"
         for pol in policies:
-            data = apply_overrides(base, policy_switch(scenario.components.avoidance.kind, pol))
-            try:
-                data = apply_overrides(data, [f"{k}={v}" for k, v in zip(keys, combo)])
-            except UsvlabError:
-                pass  # reported by the run itself, through resolve_scenario
+            # a malformed path fails here for every combination alike: the whole sweep stops with it
+            data = apply_overrides(base, policy_switch(scenario.components.avoidance.kind, pol)
+                                   + [f"{k}={v}" for k, v in zip(keys, combo)])
             tasks.append((scenario.name, pol, data, out_dir / label / pol))
             settings.append(dict(zip(keys, combo)))
     outcomes = _execute(tasks, jobs, figures)
