@@ -103,3 +103,5 @@ def test_sweep_command(usvlab_cmd, tmp_path):
     assert p.stdout.count("| pvo") == 2
     bad = subprocess.run([*usvlab_cmd, "sweep", str(HEAD_ON), "--vary", "novalues"], capture_output=True, text=True)
     assert bad.returncode != 0 and "dotted.path=v1,v2" in bad.stderr
+    bad = subprocess.run([*usvlab_cmd, "sweep", str(HEAD_ON), "--vary", "obstacles.5.speed=1,2"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "out of range" in bad.stderr
