@@ -68,6 +68,7 @@ def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
     for key in ("pvo_candidate_steps_per_s", "pvo_reference_candidate_steps_per_s", "realtime_factor_multi_vessel"):
         assert figures[key] > 0
     assert set(figures["pvo_decision_ms"]) == {"1", "4", "16", "64"}
+    assert figures["batch"]["runs_per_s_jobs_1"] > 0
     assert figures["grid_candidates"] == 17 * 89  # [0, 8] m/s every 0.5, psi +- 1.57 rad every 2 deg
 
 

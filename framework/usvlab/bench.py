@@ -9,7 +9,10 @@
   exhaustive search in ``pvo_decision_exhaustive_ms``;
 * ``realtime_factor_multi_vessel``: simulated seconds per wall second of the
   whole closed loop with ``pvo`` on the Table 4 scenario (default settings);
-  other policies in ``realtime_factor_multi_vessel_by_policy``.
+  other policies in ``realtime_factor_multi_vessel_by_policy``;
+* ``batch``: Monte-Carlo random encounters with ``pvo`` (outputs written, no
+  figures), runs and simulated seconds per wall second, serial and with one
+  process per core.
 """
 
 from __future__ import annotations
@@ -59,6 +62,28 @@ def crossing_traffic(m: int, rng: np.random.Generator) -> Obstacles:
     vel = course_velocity(speed, course)
     pos = meet - vel * t_hit[:, None]
     return Obstacles(tuple(f"OB{i}" for i in range(m)), pos, vel, np.full(m, 8.0))
+
+
+def batch_throughput(n_samples: int) -> dict[str, float]:
+    """Monte-Carlo batch throughput with ``pvo`` (runs per wall second), serial and on every core."""
+    import tempfile
+    from pathlib import Path
+
+    from .batch import default_jobs
+    from .montecarlo import MonteCarloSpec, run_batch
+
+    spec = MonteCarloSpec(name="bench", base="paper/head_on", runs=n_samples, seed=1, policies=["pvo"])
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        run_batch(spec.model_copy(update={"runs": 1}), Path(tmp) / "warm-up", jobs=1)
+        for jobs in sorted({1, default_jobs()}):
+            t0 = time.perf_counter()
+            outcomes, _ = run_batch(spec, Path(tmp) / f"j{jobs}", jobs=jobs)
+            wall = time.perf_counter() - t0
+            sim = sum(o.metrics["sim_time"] for o in outcomes if o.ok)
+            out[f"runs_per_s_jobs_{jobs}"] = len(outcomes) / wall
+            out[f"simulated_s_per_wall_s_jobs_{jobs}"] = sim / wall
+    return out
 
 
 def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dict[str, Any]:
@@ -113,6 +138,7 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dic
         rtf[name] = statistics.median(vals)
     out["realtime_factor_multi_vessel"] = rtf["pvo"]
     out["realtime_factor_multi_vessel_by_policy"] = rtf
+    out["batch"] = batch_throughput(4 if quick else 16)
     import numba
 
     out["machine"] = {
