@@ -50,7 +50,13 @@ def test_classification_invariant_under_rotation_and_translation(theta, bearing,
     c, s = math.cos(theta), math.sin(theta)
     rpos = (c * pos[0] - s * pos[1] + shift[0], s * pos[0] + c * pos[1] + shift[1])
     moved = one(shift, own_course + theta, 4.0, rpos, tgt_course + theta, tgt_speed)
-    # angles exactly on a sector boundary may round either way; away from them the class is the same
+    # on a sector boundary (bearings, course difference, closing speed 0) rounding may go either way;
+    # away from them the class is the same
     rel = math.degrees((bearing) % (2 * math.pi))
-    if min(abs(rel - b) for b in (0, 10, 112.5, 180, 247.5, 350, 360)) > 1e-6:
+    rel_b = math.degrees((math.atan2(-pos[1], -pos[0]) - tgt_course) % (2 * math.pi))
+    diff = math.degrees(abs(math.remainder(own_course - tgt_course, 2 * math.pi)))
+    closing = np.dot(pos, course_velocity(4.0, own_course) - course_velocity(tgt_speed, tgt_course))
+    away = (min(abs(rel - b) for b in (0, 10, 112.5, 180, 247.5, 350, 360)) > 1e-6
+            and min(abs(rel_b - b) for b in (112.5, 247.5)) > 1e-6 and abs(diff - 170.0) > 1e-6 and abs(closing) > 1e-6)
+    if away:
         assert base == moved
