@@ -94,10 +94,10 @@ def run_policies(
     for pol in policies:
         ov = policy_switch(scenario.components.avoidance.kind, pol) + list((policy_overrides or {}).get(pol, ()))
         tasks.append((scenario.name, pol, apply_overrides(base, ov), Path(out_dir) / pol))
-    return _execute(tasks, jobs, figures)
+    return execute(tasks, jobs, figures)
 
 
-def _execute(
+def execute(
     tasks: list[tuple[str, str, dict[str, Any], Path]], jobs: int, figures: bool,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[Outcome]:
@@ -227,7 +227,7 @@ def sweep(
                                    + [f"{k}={v}" for k, v in zip(keys, combo)])
             tasks.append((scenario.name, pol, data, out_dir / label / pol))
             settings.append(dict(zip(keys, combo)))
-    outcomes = _execute(tasks, jobs, figures)
+    outcomes = execute(tasks, jobs, figures)
     frame = metrics_frame(outcomes)
     frame.insert(2, "setting", [o.out_dir.parent.name for o in outcomes])
     for i, k in enumerate(keys):

@@ -23,6 +23,8 @@ app = typer.Typer(
 
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
 KindOpt = Annotated[Optional[str], typer.Option(help="component name (shortcut for components.<family>.kind)")]
+JobsOpt = Annotated[int, typer.Option(help="parallel runs (0: one process per core, at most 4)")]
+PoliciesOpt = Annotated[str, typer.Option(help="comma-separated avoidance policies")]
 
 
 def _fail(message: str, code: int) -> None:
@@ -194,10 +196,10 @@ def _print_outcomes(outcomes, frame, out: Path) -> None:
 @handle_errors
 def compare_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario file")],
-    avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo,sbg_srf",
+    avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/compare/<name>)")] = None,
     set_: SetOpt = None,
-    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    jobs: JobsOpt = 0,
     figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
 ) -> None:
     """Run several avoidance policies on one scenario: each run's outputs, a metrics table and overlaid figures."""
@@ -214,10 +216,10 @@ def compare_cmd(
 def sweep_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario file")],
     vary: Annotated[list[str], typer.Option(help="dotted.path=v1,v2,... (repeatable; Cartesian product)")],
-    avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo",
+    avoidance: PoliciesOpt = "pvo,vo",
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/sweep/<name>)")] = None,
     set_: SetOpt = None,
-    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    jobs: JobsOpt = 0,
     figures: Annotated[bool, typer.Option(help="write every run's PNG figures")] = False,
 ) -> None:
     """Parameter study: every combination of the --vary values with every policy, one table."""
@@ -241,9 +243,9 @@ READINGS = {"ned": "paper", "enu": "paper_enu"}
 @handle_errors
 def paper(
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/paper"),
-    avoidance: Annotated[str, typer.Option(help="comma-separated avoidance policies")] = "pvo,vo,sbg_srf",
+    avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
     reading: Annotated[str, typer.Option(help="frame reading of the paper's tables: ned (CONVENTIONS), enu, or both")] = "both",
-    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    jobs: JobsOpt = 0,
     figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
 ) -> None:
     """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table."""
@@ -276,7 +278,7 @@ def montecarlo(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/montecarlo/<name>)")] = None,
     runs: Annotated[Optional[int], typer.Option(help="override the number of samples")] = None,
     set_: SetOpt = None,
-    jobs: Annotated[int, typer.Option(help="parallel runs")] = 0,
+    jobs: JobsOpt = 0,
     figures: Annotated[bool, typer.Option(help="write every run's PNG figures (slow)")] = False,
 ) -> None:
     """Random encounters: every sample with every policy, rates with confidence intervals, paired comparison."""

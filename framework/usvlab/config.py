@@ -260,7 +260,8 @@ def _fields_at(model: type[BaseModel], loc: Sequence[Any]) -> list[str] | None:
     return None
 
 
-def _problems(exc: ValidationError, model: type[BaseModel], prefix: Sequence[Any] = ()) -> list[tuple[str, str]]:
+def validation_problems(exc: ValidationError, model: type[BaseModel], prefix: Sequence[Any] = ()) -> list[tuple[str, str]]:
+    """``(dotted field, message)`` pairs of a pydantic error, unknown fields with close matches."""
     out = []
     for err in exc.errors(include_url=False):
         loc = tuple(prefix) + tuple(p for p in err["loc"] if p != "__root__")
@@ -368,7 +369,7 @@ def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: 
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(source, _problems(exc, Scenario)) from None
+        raise ConfigError(source, validation_problems(exc, Scenario)) from None
     problems: list[tuple[str, str]] = []
     for family in FAMILIES:
         spec: ComponentSpec = getattr(scenario.components, family)
@@ -380,7 +381,7 @@ def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: 
         try:
             params = cls.Params.model_validate(spec.params)
         except ValidationError as exc:
-            problems += _problems(exc, cls.Params, ("components", family, "params"))
+            problems += validation_problems(exc, cls.Params, ("components", family, "params"))
             continue
         spec.params = params.model_dump(mode="json")
         for fname, nested_family in cls.nested_components.items():
@@ -399,7 +400,7 @@ def _resolve_component(raw: Any, family: str, where: tuple, registry: Registry) 
     try:
         spec = ComponentSpec.model_validate(raw)
     except ValidationError as exc:
-        return None, _problems(exc, ComponentSpec, where)
+        return None, validation_problems(exc, ComponentSpec, where)
     try:
         cls = registry.get(family, spec.kind)
     except UnknownComponentError as exc:
@@ -407,7 +408,7 @@ def _resolve_component(raw: Any, family: str, where: tuple, registry: Registry) 
     try:
         params = cls.Params.model_validate(spec.params)
     except ValidationError as exc:
-        return None, _problems(exc, cls.Params, where + ("params",))
+        return None, validation_problems(exc, cls.Params, where + ("params",))
     return {"kind": spec.kind, "params": params.model_dump(mode="json")}, []
 
 

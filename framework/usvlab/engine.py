@@ -1,8 +1,9 @@
 """The fixed-step simulation loop.
 
 Per step ``k`` at ``t = k T``: traffic -> guidance -> avoidance -> controller
--> record -> traffic advance (reactive traffic only) -> plant integration.  Deterministic for a given scenario (all
-randomness comes from a generator seeded with ``scenario.seed``).
+-> record -> traffic advance (reactive traffic only) -> plant integration.
+Deterministic for a given scenario (all randomness comes from a generator
+seeded with ``scenario.seed``).
 """
 
 from __future__ import annotations
@@ -104,6 +105,12 @@ def _check(values: Any, what: str, t: float, component: str) -> None:
         raise SimulationError(f"{what} is not finite ({np.asarray(values).tolist()})", time=t, component=component)
 
 
+def _check_scalars(values: tuple[float, ...], what: str, t: float, component: str) -> None:
+    """:func:`_check` for a few floats, without building an array on the (usual) finite path."""
+    if not all(math.isfinite(v) for v in values):
+        raise SimulationError(f"{what} is not finite ({[float(v) for v in values]})", time=t, component=component)
+
+
 def _call(component: str, t: float, fn: Callable[..., Any], *args: Any) -> Any:
     try:
         return fn(*args)
@@ -179,11 +186,9 @@ def simulate(scenario: Scenario, registry: Registry | None = None) -> Simulation
         _check(obstacles.velocity, "obstacle velocity", t, "traffic")
         _call("guidance", t, stack.guidance.update, t, eta[0], nu[0], dt)
         cmd = _call("guidance", t, stack.guidance.guide, t, eta, nu)
-        if not (math.isfinite(cmd.speed[0]) and math.isfinite(cmd.course[0]) and math.isfinite(cmd.yaw_rate[0])):
-            _check([cmd.speed[0], cmd.course[0], cmd.yaw_rate[0]], "guidance command", t, "guidance")
+        _check_scalars((cmd.speed[0], cmd.course[0], cmd.yaw_rate[0]), "guidance command", t, "guidance")
         decision = _call("avoidance", t, stack.avoidance.decide, t, eta[0], nu[0], obstacles, cmd)
-        if not (math.isfinite(decision.speed) and math.isfinite(decision.course) and math.isfinite(decision.yaw_rate)):
-            _check([decision.speed, decision.course, decision.yaw_rate], "avoidance reference", t, "avoidance")
+        _check_scalars((decision.speed, decision.course, decision.yaw_rate), "avoidance reference", t, "avoidance")
         if decision.mode not in modes:
             raise SimulationError(f"mode {decision.mode!r} is not one of {modes}", time=t, component="avoidance")
         u_d = np.array([decision.speed])

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .batch import Outcome, _execute, one_line, policy_switch
+from .batch import Outcome, execute, one_line, policy_switch
 from .colregs import Encounter, classify
 from .config import Scenario, apply_overrides, load_scenario, read_config_file
 from .errors import ConfigError
@@ -82,13 +82,13 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> MonteCarloSpec
     """Read and validate a Monte-Carlo spec file."""
     from pydantic import ValidationError
 
-    from .config import _problems
+    from .config import validation_problems
 
     data = apply_overrides(read_config_file(path), overrides)
     try:
         return MonteCarloSpec.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(str(path), _problems(exc, MonteCarloSpec)) from None
+        raise ConfigError(str(path), validation_problems(exc, MonteCarloSpec)) from None
 
 
 def base_scenario(spec: MonteCarloSpec, relative_to: Path | None = None) -> Scenario:
@@ -171,7 +171,7 @@ def run_batch(spec: MonteCarloSpec, out_dir: Path, *, jobs: int = 1, figures: bo
         for pol in spec.policies:
             ov = policy_switch(base.components.avoidance.kind, pol)
             tasks.append((s["name"], pol, apply_overrides(s, ov), out_dir / "runs" / s["name"] / pol))
-    outcomes = _execute(tasks, jobs, figures, progress)
+    outcomes = execute(tasks, jobs, figures, progress)
     labels = {s["name"]: encounter_label(s) for s in samples}
     rows = []
     for o in outcomes:
@@ -296,7 +296,7 @@ def plot_distributions(frame: pd.DataFrame, policies: Sequence[str], d_min: floa
     """Empirical CDF of the minimum distance per policy, with the d_min line."""
     from matplotlib.figure import Figure
 
-    from .plotting import COLORS, _save
+    from .plotting import COLORS, save_figure
 
     fig = Figure(figsize=(7, 4.5))
     ax = fig.add_subplot()
@@ -310,4 +310,4 @@ def plot_distributions(frame: pd.DataFrame, policies: Sequence[str], d_min: floa
     ax.set_ylabel("fraction of samples")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -42,7 +42,8 @@ def _row_at(df: pd.DataFrame, t: float) -> pd.Series:
     return df.iloc[i]
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as PNG, atomically."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=130, bbox_inches="tight")
     return path
@@ -103,7 +104,7 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
     ax.set_title(f"{scenario.name}: trajectories (dotted circles: d_min = {d_min:g} m around obstacles)", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_distance_and_xte(runs: Sequence[Run], scenario: Scenario, path: Path) -> Path:
@@ -127,7 +128,7 @@ def plot_distance_and_xte(runs: Sequence[Run], scenario: Scenario, path: Path) -
     ax2.grid(True, alpha=0.3)
     ax2.legend(fontsize=7)
     ax1.set_title(f"{scenario.name}: distances and cross-track error", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_course_and_speed(runs: Sequence[Run], scenario: Scenario, path: Path) -> Path:
@@ -153,7 +154,7 @@ def plot_course_and_speed(runs: Sequence[Run], scenario: Scenario, path: Path) -
     ax2.grid(True, alpha=0.3)
     ax2.legend(fontsize=7, ncol=2)
     ax1.set_title(f"{scenario.name}: course and speed", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def save_run_figures(runs: Sequence[Run], scenario: Scenario, out_dir: Path, snapshot_times: Sequence[float] | None = None) -> list[Path]:

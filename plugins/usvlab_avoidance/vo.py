@@ -47,7 +47,7 @@ from usvlab import kernels
 from usvlab.cpa import collision_risk, cpa
 from usvlab.kinematics import body_to_ned, course_velocity, wrap_angle
 from usvlab.rollout import reference_rollout
-from usvlab.velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_velocity_obstacle, partition
+from usvlab.velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_total_velocity_obstacle, partition
 
 EncounterName = Literal["head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on"]
 
@@ -122,11 +122,6 @@ class _VelocitySearch(AvoidancePolicy):
         self._restricted = np.array([Encounter[e.upper()] for e in p.restricted_encounters], dtype=np.int8)
         self._latched: dict[str, int] = {}
         self.last = None
-
-    @property
-    def n_candidates(self) -> int:
-        """Size of the grid ``V_l`` (``m x n`` of Fig. 6)."""
-        return len(self.grid_speeds)
 
     def reset(self, context):
         super().reset(context)
@@ -227,10 +222,9 @@ class _VelocitySearch(AvoidancePolicy):
         """``V_c`` membership of own velocities ``v`` ``(n, 2)``: outside the TVO, not ``V2`` of a restricted obstacle."""
         if self.params.use_compiled:
             return kernels.free_velocities(p_a, v, obstacles.position, obstacles.velocity, self.radius, self.horizon, restricted)
-        pa, pb, vb = p_a[None, None, :], obstacles.position[None], obstacles.velocity[None]
-        free = ~in_velocity_obstacle(pa, v[:, None, :], pb, vb, self.radius, self.horizon).any(axis=1)
+        free = ~in_total_velocity_obstacle(p_a, v, obstacles.position, obstacles.velocity, self.radius, self.horizon)
         if restricted.any():
-            side = partition(pa, v[:, None, :], pb, vb)
+            side = partition(p_a[None, None, :], v[:, None, :], obstacles.position[None], obstacles.velocity[None])
             free &= ~((side == V2_PASS_B_TO_STARBOARD) & restricted[None, :]).any(axis=1)
         return free
 
