@@ -39,8 +39,8 @@ def crossing_dict() -> dict:
         "name": "crossing",
         "duration": 60.0,
         "dt": 0.1,
-        "own_ship": {"position": [-100.0, 100.0], "course": 0.0, "speed": 4.0, "waypoints": [[-100.0, 100.0], [100.0, 100.0]]},
-        "obstacles": [{"name": "OV", "position": [50.0, 50.0], "course": 2.35619449, "speed": 3.0}],
+        "own_ship": {"position": [-100.0, 100.0], "heading": 0.0, "speed": 4.0, "waypoints": [[-100.0, 100.0], [100.0, 100.0]]},
+        "obstacles": [{"name": "OV", "position": [50.0, 50.0], "heading": 2.35619449, "speed": 3.0}],
     }
 
 

@@ -5,8 +5,10 @@ import subprocess
 
 import pandas as pd
 
+import usvlab
 from conftest import SCENARIOS
-from usvlab.batch import compare, markdown_table, metrics_frame
+from usvlab.api import compare
+from usvlab.batch import markdown_table, metrics_frame
 from usvlab.config import load_scenario
 
 HEAD_ON = SCENARIOS / "paper" / "head_on.yaml"
@@ -14,8 +16,14 @@ HEAD_ON = SCENARIOS / "paper" / "head_on.yaml"
 
 def test_batch_survives_a_failing_run_and_records_why(tmp_path):
     sc = load_scenario(HEAD_ON, ["duration=30"])
-    outcomes, frame = compare(sc, ["pvo", "vo", "none"], tmp_path, jobs=1, figures=False,
-                              policy_overrides={"vo": ["components.controller.params.K_ppsi=400"]})
+    outcomes, _ = compare(
+        sc,
+        ["pvo", "vo", "none"],
+        tmp_path,
+        workers=1,
+        figures=False,
+        policy_overrides={"vo": ["components.controller.params.K_ppsi=400"]},
+    )
     by = {o.avoidance: o for o in outcomes}
     assert by["pvo"].ok and by["none"].ok and not by["vo"].ok
     assert "diverged" in by["vo"].error and "plant" in by["vo"].error
@@ -32,23 +40,68 @@ def test_batch_survives_a_failing_run_and_records_why(tmp_path):
 
 def test_parallel_batch_gives_the_same_metrics_as_serial(tmp_path):
     sc = load_scenario(HEAD_ON, ["duration=40"])
-    _, serial = compare(sc, ["pvo", "sbg_srf"], tmp_path / "a", jobs=1, figures=False)
-    _, par = compare(sc, ["pvo", "sbg_srf"], tmp_path / "b", jobs=2, figures=False)
+    _, serial = compare(sc, ["pvo", "sbg_srf"], tmp_path / "a", workers=1, figures=False)
+    _, par = compare(sc, ["pvo", "sbg_srf"], tmp_path / "b", workers=2, figures=False)
     cols = [c for c in serial.columns if c != "wall_time"]
     pd.testing.assert_frame_equal(serial[cols], par[cols])
 
 
+class Cautious(usvlab.AvoidancePolicy):
+    """Halves the speed whenever an obstacle is within 60 m (test component registered from Python)."""
+
+    kind = "cautious"
+    modes = ("cruise", "slow")
+    passive_modes = frozenset({"cruise"})
+
+    class Params(usvlab.ComponentParams):
+        pass
+
+    def decide(self, t, eta, nu, obstacles, command):
+        import numpy as np
+
+        near = len(obstacles) and np.hypot(*(obstacles.position - eta[:2]).T).min() < 60.0
+        d = self.passes_through(command)
+        return usvlab.AvoidanceDecision(d.speed / 2, d.heading, "slow") if near else d
+
+
+class CautiousPlugin:
+    @usvlab.hookimpl
+    def usvlab_register_avoidance(self, register):
+        register(Cautious)
+
+
+def test_components_registered_from_python_take_part_in_parallel_batches(tmp_path):
+    reg = usvlab.make_registry([CautiousPlugin()])
+    sc = load_scenario(HEAD_ON, ["duration=30"], registry=reg)
+    outcomes, frame = compare(sc, ["cautious", "none"], tmp_path, registry=reg, workers=2, figures=False)
+    assert all(o.ok for o in outcomes), [o.error for o in outcomes]
+    by = frame.set_index("avoidance")
+    assert by.loc["cautious", "time_in_avoidance"] > 0 and by.loc["none", "time_in_avoidance"] == 0
+    traj = pd.read_parquet(tmp_path / "cautious" / "trajectory.parquet")
+    assert set(traj.loc[traj["avoiding"], "mode"].astype(str)) == {"slow"}
+
+
 def test_markdown_table_formats_values():
     frame = metrics_frame([])
-    assert markdown_table(pd.DataFrame({"scenario": ["s"], "avoidance": ["pvo"], "status": ["ok"], "min_distance": [19.756],
-                                        "collided": [False]})).count("19.76") == 1
+    assert (
+        markdown_table(
+            pd.DataFrame(
+                {"scenario": ["s"], "avoidance": ["pvo"], "status": ["ok"], "min_distance": [19.756], "collided": [False]}
+            )
+        ).count("19.76")
+        == 1
+    )
     assert frame.empty
 
 
 def test_compare_command(usvlab_cmd, tmp_path):
     out = tmp_path / "cmp"
-    p = subprocess.run([*usvlab_cmd, "compare", str(HEAD_ON), "--avoidance", "pvo,vo", "--out", str(out), "--jobs", "2",
-                        "--set", "duration=40"], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [*usvlab_cmd, "compare", str(HEAD_ON), "--avoidance", "pvo,vo", "--out", str(out), "--jobs", "2", "--set", "duration=40"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     assert "| head_on" in p.stdout and "pvo" in p.stdout
     for f in ("metrics.md", "metrics.csv", "trajectory.png", "distance_xte.png", "course_speed.png"):
@@ -60,8 +113,9 @@ def test_compare_command(usvlab_cmd, tmp_path):
 
 
 def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
-    p = subprocess.run([*usvlab_cmd, "bench", "--quick", "--output", str(tmp_path / "b.json")], capture_output=True,
-                       text=True, timeout=600)
+    p = subprocess.run(
+        [*usvlab_cmd, "bench", "--quick", "--output", str(tmp_path / "b.json")], capture_output=True, text=True, timeout=600
+    )
     assert p.returncode == 0, p.stderr
     figures = json.loads(p.stdout)
     assert figures == json.loads((tmp_path / "b.json").read_text())
@@ -75,12 +129,13 @@ def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
 def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(tmp_path):
     import yaml
 
-    from usvlab.batch import parse_vary, sweep
+    from usvlab.api import sweep
+    from usvlab.batch import parse_vary
 
     sc = load_scenario(HEAD_ON, ["duration=30"])
-    vary = parse_vary(["components.avoidance.params.obstacle_domain_radius=12,13", "components.avoidance.params.gamma=20,40"])
-    assert vary[1] == ("components.avoidance.params.gamma", [20, 40])
-    outcomes, frame = sweep(sc, ["pvo", "sbg_srf"], vary, tmp_path, jobs=1)
+    vary = ["components.avoidance.params.obstacle_domain_radius=12,13", "components.avoidance.params.gamma=20,40"]
+    assert parse_vary(vary)[1] == ("components.avoidance.params.gamma", [20, 40])
+    outcomes, frame = sweep(sc, ["pvo", "sbg_srf"], vary, tmp_path, workers=1)
     assert len(outcomes) == 8
     ok = frame[frame["status"] == "ok"]
     assert set(ok["avoidance"]) == {"pvo"} and len(ok) == 4
@@ -98,8 +153,24 @@ def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(
 
 
 def test_sweep_command(usvlab_cmd, tmp_path):
-    p = subprocess.run([*usvlab_cmd, "sweep", str(HEAD_ON), "--vary", "components.avoidance.params.obstacle_domain_radius=12,13",
-                        "--avoidance", "pvo", "--out", str(tmp_path), "--set", "duration=30"], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [
+            *usvlab_cmd,
+            "sweep",
+            str(HEAD_ON),
+            "--vary",
+            "components.avoidance.params.obstacle_domain_radius=12,13",
+            "--avoidance",
+            "pvo",
+            "--out",
+            str(tmp_path),
+            "--set",
+            "duration=30",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     assert p.stdout.count("| pvo") == 2
     bad = subprocess.run([*usvlab_cmd, "sweep", str(HEAD_ON), "--vary", "novalues"], capture_output=True, text=True)

@@ -32,7 +32,9 @@ def test_run_writes_outputs_and_collision_is_not_an_error(usvlab_cmd, tmp_path):
 def test_run_with_third_party_guidance(usvlab_cmd, tmp_path):
     p = usv(usvlab_cmd, "run", CROSSING, "--guidance", "ilos", "--out", tmp_path / "r", "--no-figures")
     assert p.returncode == 0, p.stderr
-    assert yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())["components"]["guidance"]["params"]["integral_gain"] == 0.5
+    assert (
+        yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())["components"]["guidance"]["params"]["integral_gain"] == 0.5
+    )
 
 
 def test_bad_inputs_exit_nonzero_without_traceback(usvlab_cmd, tmp_path):
@@ -55,14 +57,35 @@ def test_bad_inputs_exit_nonzero_without_traceback(usvlab_cmd, tmp_path):
 
 def test_compose_mixes_components_and_validates(usvlab_cmd, tmp_path):
     out = tmp_path / "mixed.yaml"
-    p = usv(usvlab_cmd, "compose", "--from", CROSSING, "--guidance", "ilos", "--set", "components.guidance.params.integral_gain=0.2",
-            "--set", "engine.integrator=rk4", "--name", "mixed", "-o", out)
+    p = usv(
+        usvlab_cmd,
+        "compose",
+        "--from",
+        CROSSING,
+        "--guidance",
+        "ilos",
+        "--set",
+        "components.guidance.params.integral_gain=0.2",
+        "--set",
+        "engine.integrator=rk4",
+        "--name",
+        "mixed",
+        "-o",
+        out,
+    )
     assert p.returncode == 0, p.stderr
     data = yaml.safe_load(out.read_text())
     assert data["name"] == "mixed" and data["engine"]["integrator"] == "rk4"
-    assert data["components"]["guidance"] == {"kind": "ilos", "params": {
-        "lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course", "switch_on_passing": False,
-        "integral_gain": 0.2}}
+    assert data["components"]["guidance"] == {
+        "kind": "ilos",
+        "params": {
+            "lookahead": 40.0,
+            "acceptance_radius": 10.0,
+            "after_last": "hold_course",
+            "switch_on_passing": False,
+            "integral_gain": 0.2,
+        },
+    }
     assert "m11" in data["components"]["plant"]["params"]
     v = usv(usvlab_cmd, "validate", out)
     assert v.returncode == 0 and "valid scenario 'mixed'" in v.stdout
@@ -74,9 +97,14 @@ def test_plugins_json_lists_components_with_params(usvlab_cmd):
     p = usv(usvlab_cmd, "plugins", "--json")
     assert p.returncode == 0, p.stderr
     data = json.loads(p.stdout)["components"]
-    los = next(c for c in data["guidance"] if c["name"] == "los")
+    los = next(c for c in data["guidance"] if c["kind"] == "los")
     assert los["package"] == "usvlab"
-    assert {"name": "lookahead", "type": "float", "default": 40.0, "description": "look-ahead distance Delta, m (Table 2)"} in los["params"]
-    ilos = next(c for c in data["guidance"] if c["name"] == "ilos")
+    assert {
+        "name": "lookahead",
+        "type": "float",
+        "default": 40.0,
+        "description": "look-ahead distance Delta, m (Table 2)",
+    } in los["params"]
+    ilos = next(c for c in data["guidance"] if c["kind"] == "ilos")
     assert ilos["package"] == "usvlab-ilos"
     assert set(data) == {"plant", "traffic", "guidance", "avoidance", "controller"}

@@ -16,7 +16,7 @@ def straight_path(offset: float, heading: float, speed: float, duration: float =
         "duration": duration,
         "own_ship": {
             "position": [0.0, offset],
-            "course": heading,
+            "heading": heading,
             "speed": speed,
             "waypoints": [[0.0, 0.0], [2000.0, 0.0]],
         },
@@ -48,8 +48,18 @@ def test_cross_track_error_sign_and_steering():
 
 def test_surge_tracks_reference_with_first_order_response():
     # u_dot = K_pu (u_d - u) after the model's damping and Coriolis are cancelled (eq. 19)
-    sc = resolve_scenario({**straight_path(0.0, 0.0, 2.0, 30.0), "own_ship": {
-        "position": [0.0, 0.0], "course": 0.0, "speed": 2.0, "cruise_speed": 5.0, "waypoints": [[0.0, 0.0], [2000.0, 0.0]]}})
+    sc = resolve_scenario(
+        {
+            **straight_path(0.0, 0.0, 2.0, 30.0),
+            "own_ship": {
+                "position": [0.0, 0.0],
+                "heading": 0.0,
+                "speed": 2.0,
+                "cruise_speed": 5.0,
+                "waypoints": [[0.0, 0.0], [2000.0, 0.0]],
+            },
+        }
+    )
     df = usvlab.run(sc).trajectory
     t = df["t"].to_numpy()
     expected = 5.0 - 3.0 * (1 - 0.1 * 0.1) ** np.round(t / 0.1)  # exact discrete solution with T = 0.1 s
@@ -57,11 +67,18 @@ def test_surge_tracks_reference_with_first_order_response():
 
 
 def test_waypoint_switching_by_acceptance_circle():
-    sc = resolve_scenario({
-        "name": "dogleg", "duration": 200.0,
-        "own_ship": {"position": [0.0, 0.0], "course": 0.0, "speed": 4.0,
-                     "waypoints": [[0.0, 0.0], [200.0, 0.0], [200.0, 200.0]]},
-    })
+    sc = resolve_scenario(
+        {
+            "name": "dogleg",
+            "duration": 200.0,
+            "own_ship": {
+                "position": [0.0, 0.0],
+                "heading": 0.0,
+                "speed": 4.0,
+                "waypoints": [[0.0, 0.0], [200.0, 0.0], [200.0, 200.0]],
+            },
+        }
+    )
     df = usvlab.run(sc).trajectory
     switch = df.index[df["waypoint"] == 2][0]
     x, y = df.loc[switch - 1, ["x", "y"]]
@@ -76,8 +93,9 @@ def test_waypoint_switching_by_acceptance_circle():
 def test_switch_on_passing_catches_a_missed_acceptance_circle():
     # start 30 m abeam of the path with a short route: the circle of the goal is missed
     base = {
-        "name": "miss", "duration": 60.0,
-        "own_ship": {"position": [0.0, 30.0], "course": 0.0, "speed": 4.0, "waypoints": [[0.0, 0.0], [40.0, 0.0]]},
+        "name": "miss",
+        "duration": 60.0,
+        "own_ship": {"position": [0.0, 30.0], "heading": 0.0, "speed": 4.0, "waypoints": [[0.0, 0.0], [40.0, 0.0]]},
     }
     strict = usvlab.run(resolve_scenario(base)).metrics
     base["components"] = {"guidance": {"kind": "los", "params": {"switch_on_passing": True}}}

@@ -41,8 +41,14 @@ def test_head_on_sector_is_configurable():
     assert one((0, 0), 0.0, 4.0, pos, math.pi, 3.0, wide) == Encounter.HEAD_ON
 
 
-@given(st.floats(-math.pi, math.pi), st.floats(-math.pi, math.pi), st.floats(20, 300), st.floats(-math.pi, math.pi),
-       st.floats(0.5, 6), st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)))
+@given(
+    st.floats(-math.pi, math.pi),
+    st.floats(-math.pi, math.pi),
+    st.floats(20, 300),
+    st.floats(-math.pi, math.pi),
+    st.floats(0.5, 6),
+    st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
+)
 def test_classification_invariant_under_rotation_and_translation(theta, bearing, rng, tgt_course, tgt_speed, shift):
     own_course = 0.3
     pos = (rng * math.cos(own_course + bearing), rng * math.sin(own_course + bearing))
@@ -56,7 +62,11 @@ def test_classification_invariant_under_rotation_and_translation(theta, bearing,
     rel_b = math.degrees((math.atan2(-pos[1], -pos[0]) - tgt_course) % (2 * math.pi))
     diff = math.degrees(abs(math.remainder(own_course - tgt_course, 2 * math.pi)))
     closing = np.dot(pos, course_velocity(4.0, own_course) - course_velocity(tgt_speed, tgt_course))
-    away = (min(abs(rel - b) for b in (0, 10, 112.5, 180, 247.5, 350, 360)) > 1e-6
-            and min(abs(rel_b - b) for b in (112.5, 247.5)) > 1e-6 and abs(diff - 170.0) > 1e-6 and abs(closing) > 1e-6)
+    away = (
+        min(abs(rel - b) for b in (0, 10, 112.5, 180, 247.5, 350, 360)) > 1e-6
+        and min(abs(rel_b - b) for b in (112.5, 247.5)) > 1e-6
+        and abs(diff - 170.0) > 1e-6
+        and abs(closing) > 1e-6
+    )
     if away:
         assert base == moved

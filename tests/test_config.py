@@ -25,8 +25,12 @@ def problems(exc: ConfigError) -> dict[str, str]:
 def test_defaults_are_filled_and_explicit(crossing_dict):
     sc = resolve_scenario(crossing_dict)
     assert sc.components.guidance.kind == "los"
-    assert sc.components.guidance.params == {"lookahead": 40.0, "acceptance_radius": 10.0, "after_last": "hold_course",
-                                             "switch_on_passing": False}
+    assert sc.components.guidance.params == {
+        "lookahead": 40.0,
+        "acceptance_radius": 10.0,
+        "after_last": "hold_course",
+        "switch_on_passing": False,
+    }
     assert sc.components.plant.params["m33"] == 19703.0
     assert sc.own_ship.cruise_speed == 4.0
     assert sc.engine.integrator == "semi_implicit_euler"
@@ -41,13 +45,16 @@ def test_unknown_component_suggests_close_match(crossing_dict):
 
 
 def test_mistyped_param_names_file_field_and_suggestion(tmp_path):
-    p = write(tmp_path, """
+    p = write(
+        tmp_path,
+        """
         name: x
         duration: 10
-        own_ship: {position: [0, 0], course: 0, speed: 2, waypoints: [[0, 0], [100, 0]]}
+        own_ship: {position: [0, 0], heading: 0, speed: 2, waypoints: [[0, 0], [100, 0]]}
         components:
           guidance: {kind: los, params: {lookahed: 30}}
-    """)
+    """,
+    )
     with pytest.raises(ConfigError) as ei:
         load_scenario(p)
     assert ei.value.source == str(p)
@@ -57,11 +64,14 @@ def test_mistyped_param_names_file_field_and_suggestion(tmp_path):
 
 
 def test_wrong_type_names_field_and_input(tmp_path):
-    p = write(tmp_path, """
+    p = write(
+        tmp_path,
+        """
         name: x
         duration: 10
-        own_ship: {position: [0, 0], course: 0, speed: fast, waypoints: [[0, 0], [100, 0]]}
-    """)
+        own_ship: {position: [0, 0], heading: 0, speed: fast, waypoints: [[0, 0], [100, 0]]}
+    """,
+    )
     with pytest.raises(ConfigError) as ei:
         load_scenario(p)
     assert "own_ship.speed" in problems(ei.value)
@@ -87,8 +97,12 @@ def test_malformed_yaml_reports_line(tmp_path):
     [
         ({"dt": -0.1}, "dt", "greater than 0"),
         ({"duration": 0.05}, "", "at least one sampling period"),
-        ({"own_ship": {"position": [0, 0], "course": 0, "speed": 1, "waypoints": [[0, 0]]}}, "own_ship.waypoints", "at least 2"),
-        ({"own_ship": {"position": [0, 0], "course": 0, "speed": -1, "waypoints": [[0, 0], [1, 1]]}}, "own_ship.speed", "greater than or equal to 0"),
+        ({"own_ship": {"position": [0, 0], "heading": 0, "speed": 1, "waypoints": [[0, 0]]}}, "own_ship.waypoints", "at least 2"),
+        (
+            {"own_ship": {"position": [0, 0], "heading": 0, "speed": -1, "waypoints": [[0, 0], [1, 1]]}},
+            "own_ship.speed",
+            "greater than or equal to 0",
+        ),
     ],
 )
 def test_impossible_values(crossing_dict, patch, field, needle):
@@ -109,24 +123,33 @@ def test_missing_file():
         load_scenario("does/not/exist.yaml")
 
 
-def test_toml_and_course_deg(tmp_path):
-    p = write(tmp_path, """
+def test_toml_and_heading_deg(tmp_path):
+    p = write(
+        tmp_path,
+        """
         name = "t"
         duration = 10.0
         [own_ship]
         position = [0.0, 0.0]
-        course_deg = 90.0
+        heading_deg = 90.0
         speed = 3.0
         waypoints = [[0.0, 0.0], [0.0, 100.0]]
-    """, "s.toml")
+    """,
+        "s.toml",
+    )
     sc = load_scenario(p)
-    assert math.isclose(sc.own_ship.course, math.pi / 2)
+    assert math.isclose(sc.own_ship.heading, math.pi / 2)
 
 
 def test_overrides_set_nested_values_and_list_items(crossing_dict):
-    data = apply_overrides(crossing_dict, [
-        "components.guidance.params.lookahead=30", "obstacles.0.speed=2.5", "engine.integrator=rk4",
-    ])
+    data = apply_overrides(
+        crossing_dict,
+        [
+            "components.guidance.params.lookahead=30",
+            "obstacles.0.speed=2.5",
+            "engine.integrator=rk4",
+        ],
+    )
     sc = resolve_scenario(data)
     assert sc.components.guidance.params["lookahead"] == 30.0
     assert sc.obstacles[0].speed == 2.5
@@ -134,7 +157,7 @@ def test_overrides_set_nested_values_and_list_items(crossing_dict):
     assert crossing_dict["obstacles"][0]["speed"] == 3.0  # the input is not mutated
     with pytest.raises(ConfigError, match="out of range"):
         apply_overrides(crossing_dict, ["obstacles.3.speed=1"])
-    with pytest.raises(ConfigError, match="dotted.path=value"):
+    with pytest.raises(ConfigError, match=r"dotted\.path=value"):
         apply_overrides(crossing_dict, ["lookahead"])
 
 
@@ -154,8 +177,8 @@ def test_composed_config_loads_back_to_same_model(tmp_path_factory, lookahead, k
     data = {
         "name": "roundtrip",
         "duration": 50.0,
-        "own_ship": {"position": list(pos), "course": 0.3, "speed": 3.0, "waypoints": [list(pos), [pos[0] + 100, pos[1]]]},
-        "obstacles": [{"name": f"OV{i}", "position": [i * 10.0, 5.0], "course": 1.0, "speed": 1.0} for i in range(n_obs)],
+        "own_ship": {"position": list(pos), "heading": 0.3, "speed": 3.0, "waypoints": [list(pos), [pos[0] + 100, pos[1]]]},
+        "obstacles": [{"name": f"OV{i}", "position": [i * 10.0, 5.0], "heading": 1.0, "speed": 1.0} for i in range(n_obs)],
         "engine": {"integrator": integrator},
         "components": {
             "guidance": {"kind": "los", "params": {"lookahead": lookahead}},

@@ -21,7 +21,7 @@ def test_every_registered_component_conforms(shared_registry):
 class Sloppy(LOS):
     """A guidance law with an undocumented parameter and scalar outputs (test component)."""
 
-    name = "sloppy"
+    kind = "sloppy"
 
     class Params(LOS.Params):
         gain: float = 1.0
@@ -36,7 +36,7 @@ class Sloppy(LOS):
 class Forgetful(usvlab.AvoidancePolicy):
     """Ignores the guidance command (test component)."""
 
-    name = "forgetful"
+    kind = "forgetful"
 
     class Params(ComponentParams):
         pass

@@ -8,9 +8,14 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from usvlab.cpa import collision_risk, cpa
-from usvlab.velocity_obstacle import (
-    V1_MOVING_AWAY, V2_PASS_B_TO_STARBOARD, V3_PASS_B_TO_PORT, domain_radius_b, in_total_velocity_obstacle,
-    in_velocity_obstacle, partition,
+from usvlab_avoidance.velocity_obstacle import (
+    V1_MOVING_AWAY,
+    V2_PASS_B_TO_STARBOARD,
+    V3_PASS_B_TO_PORT,
+    domain_radius_b,
+    in_total_velocity_obstacle,
+    in_velocity_obstacle,
+    partition,
 )
 
 coord = st.floats(-500, 500, allow_nan=False)
@@ -97,7 +102,7 @@ def test_truncated_vo_is_subset_and_matches_risk_horizon(pa, va, pb, vb, radius,
     full = bool(in_velocity_obstacle(pa, va, pb, vb, radius))
     trunc = bool(in_velocity_obstacle(pa, va, pb, vb, radius, horizon))
     assert not trunc or full
-    t, d = cpa(pa, va, pb, vb)
+    t, _ = cpa(pa, va, pb, vb)
     if full and t <= horizon:
         assert trunc
 
@@ -116,7 +121,7 @@ def test_tvo_is_the_union(obstacles, candidates):
 def test_partition_of_a_head_on_encounter():
     # own ship at the origin heading north, target 200 m ahead heading south
     pa, pb, vb = np.zeros(2), np.array([200.0, 0.0]), np.array([-3.0, 0.0])
-    starboard = np.array([4 * math.cos(0.5), 4 * math.sin(0.5)])   # turned to starboard (east)
+    starboard = np.array([4 * math.cos(0.5), 4 * math.sin(0.5)])  # turned to starboard (east)
     port = np.array([4 * math.cos(-0.5), 4 * math.sin(-0.5)])
     away = np.array([-4.0, 0.0])
     assert partition(pa, starboard, pb, vb) == V3_PASS_B_TO_PORT

@@ -21,8 +21,24 @@ def test_same_config_gives_same_run(crossing_dict):
 
 def test_trajectory_layout(crossing_dict):
     df = usvlab.run(resolve_scenario(crossing_dict)).trajectory
-    for c in ["t", "x", "y", "psi", "u", "v", "r", "u_d", "psi_d", "mode", "cross_track_error",
-              "obs.OV.x", "obs.OV.y", "obs.OV.course", "obs.OV.speed", "obs.OV.distance"]:
+    for c in [
+        "t",
+        "x",
+        "y",
+        "psi",
+        "u",
+        "v",
+        "r",
+        "u_d",
+        "psi_d",
+        "mode",
+        "cross_track_error",
+        "obs.OV.x",
+        "obs.OV.y",
+        "obs.OV.course",
+        "obs.OV.speed",
+        "obs.OV.distance",
+    ]:
         assert c in df.columns
     assert df["t"].iloc[1] == pytest.approx(0.1)
     # constant-velocity traffic, eq. (13)
@@ -49,7 +65,7 @@ def test_rk4_and_euler_runs_agree_roughly(crossing_dict):
 class Exploding(Fossen3DOF):
     """Unstable plant: an unmodelled force feeds the velocity back (test component)."""
 
-    name = "exploding"
+    kind = "exploding"
 
     class Params(Fossen3DOF.Params):
         growth_rate: float = 2.0  # 1/s
@@ -59,7 +75,7 @@ class Exploding(Fossen3DOF):
 
 
 class NaNPlant(Fossen3DOF):
-    name = "nan_plant"
+    kind = "nan_plant"
 
     def nu_dot(self, eta, nu, tau):
         out = super().nu_dot(eta, nu, tau)
@@ -90,14 +106,34 @@ def test_save_writes_complete_outputs(tmp_path, crossing_dict):
     result = usvlab.run(resolve_scenario(crossing_dict))
     out = result.save(tmp_path / "run")
     names = {p.name for p in out.iterdir()}
-    assert {"config.yaml", "trajectory.parquet", "metrics.json", "trajectory.png", "distance_xte.png", "course_speed.png"} <= names
+    assert {
+        "config.yaml",
+        "trajectory.parquet",
+        "metrics.json",
+        "trajectory.png",
+        "distance_xte.png",
+        "course_speed.png",
+    } <= names
     assert not [n for n in names if n.endswith(".tmp")]
     back = pd.read_parquet(out / "trajectory.parquet")
     np.testing.assert_array_equal(back["x"].to_numpy(), result.trajectory["x"].to_numpy())
     m = json.loads((out / "metrics.json").read_text())
-    for key in ["scenario", "avoidance", "min_distance", "min_distance_by_obstacle", "time_of_min_distance", "d_min",
-                "safety_violated", "collided", "reached_goal", "time_to_goal", "max_cross_track_error", "path_length",
-                "sim_time", "wall_time"]:
+    for key in [
+        "scenario",
+        "avoidance",
+        "min_distance",
+        "min_distance_by_obstacle",
+        "time_of_min_distance",
+        "d_min",
+        "safety_violated",
+        "collided",
+        "reached_goal",
+        "time_to_goal",
+        "max_cross_track_error",
+        "path_length",
+        "sim_time",
+        "wall_time",
+    ]:
         assert key in m
     # the written config reruns the same run
     again = usvlab.run(out / "config.yaml")

@@ -16,8 +16,13 @@ def matrices(p: Fossen3DOF.Params, nu):
     u, v, r = nu
     M = np.array([[p.m11, 0, 0], [0, p.m22, p.m23], [0, p.m32, p.m33]])
     C = np.array([[0, 0, -p.m22 * v - p.m23 * r], [0, 0, p.m11 * u], [p.m22 * v + p.m23 * r, -p.m11 * u, 0]])
-    D = -np.diag([p.X_u1 + p.X_u2 * abs(u) + p.X_u3 * u * u, p.Y_v1 + p.Y_v2 * abs(v) + p.Y_v3 * v * v,
-                  p.N_r1 + p.N_r2 * abs(r) + p.N_r3 * r * r])
+    D = -np.diag(
+        [
+            p.X_u1 + p.X_u2 * abs(u) + p.X_u3 * u * u,
+            p.Y_v1 + p.Y_v2 * abs(v) + p.Y_v3 * v * v,
+            p.N_r1 + p.N_r2 * abs(r) + p.N_r3 * r * r,
+        ]
+    )
     return M, C, D
 
 
@@ -53,7 +58,10 @@ def test_unforced_trajectory_never_gains_energy(nu):
     assert np.all(np.diff(energy) <= 1e-9 * (1 + energy[0]))
 
 
-@given(st.lists(nus, min_size=1, max_size=12), st.lists(st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)), min_size=12, max_size=12))
+@given(
+    st.lists(nus, min_size=1, max_size=12),
+    st.lists(st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)), min_size=12, max_size=12),
+)
 def test_batch_and_single_evaluation_agree(nu_list, taus):
     plant = Fossen3DOF(tau_u_max=5000.0)
     n = len(nu_list)

@@ -14,6 +14,7 @@ from usvlab.cpa import cpa
 from usvlab.errors import ConfigError
 from usvlab.kinematics import course_velocity
 from usvlab.montecarlo import MonteCarloSpec, _wilson, base_scenario, load_spec, run_batch, sample_obstacles
+from usvlab.registry import make_registry
 from usvlab.templates import list_templates
 
 SPEC = SCENARIOS / "montecarlo" / "random_encounters.yaml"
@@ -45,11 +46,11 @@ def test_obstacles_are_on_collision_courses_with_the_nominal_own_ship(seed, i):
     sp = spec(seed=seed)
     base = base_scenario(sp)
     own = base.own_ship
-    v_own = course_velocity(own.cruise_speed, own.course)
+    v_own = course_velocity(own.cruise_speed, own.heading)
     obs = sample_obstacles(sp, base, i)
     assert sp.obstacles.count[0] <= len(obs) <= sp.obstacles.count[1]
     for o in obs:
-        v = course_velocity(o["speed"], o["course"])
+        v = course_velocity(o["speed"], o["heading"])
         t, d = cpa(np.array(own.position), v_own, np.array(o["position"]), v)
         # the meeting point is within miss_distance of the nominal own ship at t_enc (its CPA is at least as close)
         assert d <= sp.obstacles.miss_distance + 1e-6
@@ -74,7 +75,7 @@ def test_wilson_interval():
 
 def test_batch_runs_every_policy_on_the_same_samples(tmp_path):
     sp = spec(policies=["pvo", "none"], overrides=["duration=60"])
-    outcomes, summary = run_batch(sp, tmp_path, jobs=1)
+    outcomes, summary = run_batch(sp, tmp_path, registry=make_registry(), workers=1)
     assert len(outcomes) == 6 and all(o.ok for o in outcomes)
     runs = pd.read_csv(tmp_path / "runs.csv")
     assert set(runs["sample"]) == {"t_0000", "t_0001", "t_0002"}
@@ -93,8 +94,24 @@ def test_batch_runs_every_policy_on_the_same_samples(tmp_path):
 
 
 def test_montecarlo_command(usvlab_cmd, tmp_path):
-    p = subprocess.run([*usvlab_cmd, "montecarlo", str(SPEC), "--runs", "2", "--out", str(tmp_path), "--jobs", "2",
-                        "--set", "policies=[pvo,sbg_srf]"], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [
+            *usvlab_cmd,
+            "montecarlo",
+            str(SPEC),
+            "--runs",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--jobs",
+            "2",
+            "--set",
+            "policies=[pvo,sbg_srf]",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     assert "Monte-Carlo batch `random_encounters`" in p.stdout and "| sbg_srf |" in p.stdout
     assert len(pd.read_csv(tmp_path / "runs.csv")) == 4

@@ -94,7 +94,9 @@ def test_pvo_compiled_and_reference_closed_loops_agree():
 def test_enu_reading_reproduces_the_srf_turn_to_port_of_fig_18():
     """Under the ENU reading of the tables OV1 is on the starboard side: SBG-SRF, busy with OV2, turns to port
     (the paper: 'suddenly sails to the left') across OV1's track and loops, while PVO passes to starboard."""
-    srf = usvlab.run(SCENARIOS / "paper_enu" / "multi_vessel.yaml", ["components.avoidance.kind=sbg_srf", "components.avoidance.params={}"])
+    srf = usvlab.run(
+        SCENARIOS / "paper_enu" / "multi_vessel.yaml", ["components.avoidance.kind=sbg_srf", "components.avoidance.params={}"]
+    )
     pvo = usvlab.run(SCENARIOS / "paper_enu" / "multi_vessel.yaml")
     assert srf.trajectory["cross_track_error"].min() < -20.0  # far to port of the path
     assert pvo.trajectory["cross_track_error"].min() > -2.0

@@ -8,16 +8,17 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from usvlab import GuidanceCommand, Obstacles
-from usvlab.engine import bound_policy
 from usvlab.integrators import semi_implicit_euler
 from usvlab.kinematics import course_velocity, wrap_angle
-from usvlab.rollout import reference_rollout
-from usvlab.velocity_obstacle import in_total_velocity_obstacle
+from usvlab.rollout import ReferenceRollout
+from usvlab.vessel import bound_policy
 from usvlab_avoidance.sbg_srf import radial_compensation
+from usvlab_avoidance.velocity_obstacle import in_total_velocity_obstacle
 
 
 def make(registry, name, **params):
-    return bound_policy(registry, name, params)
+    # use_compiled=False: the numpy reference everywhere, the rollout included
+    return bound_policy(registry, name, params, compiled_rollout=params.get("use_compiled", True))
 
 
 def command(u, psi):
@@ -32,8 +33,8 @@ def obstacles(pos, vel):
 POLICIES = ["vo", "pvo", "sbg_srf", "none"]
 coord = st.floats(-300, 300)
 scene = st.tuples(
-    st.floats(-math.pi, math.pi),                       # own heading
-    st.floats(1.0, 6.0),                                # own speed
+    st.floats(-math.pi, math.pi),  # own heading
+    st.floats(1.0, 6.0),  # own speed
     st.lists(st.tuples(coord, coord, st.floats(-math.pi, math.pi), st.floats(0.0, 5.0)), min_size=1, max_size=4),
 )
 
@@ -44,7 +45,7 @@ scene = st.tuples(
 def test_no_obstacle_returns_guidance_command(shared_registry, name, heading, u, psi_d):
     pol = make(shared_registry, name)
     d = pol.decide(0.0, np.array([0.0, 0.0, heading]), np.array([u, 0.0, 0.0]), Obstacles.empty(), command(u, psi_d))
-    assert d.speed == u and d.course == psi_d and d.mode == "path_following"
+    assert d.speed == u and d.heading == psi_d and d.mode == "path_following"
 
 
 @pytest.mark.parametrize("name", ["vo", "pvo", "sbg_srf"])
@@ -52,7 +53,7 @@ def test_far_obstacle_means_path_following(shared_registry, name):
     pol = make(shared_registry, name)
     obs = obstacles([[1000.0, 1000.0]], [[0.0, 1.0]])
     d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
-    assert (d.speed, d.course, d.mode) == (4.0, 0.0, "path_following")
+    assert (d.speed, d.heading, d.mode) == (4.0, 0.0, "path_following")
 
 
 @pytest.mark.parametrize("name", ["vo", "pvo"])
@@ -60,7 +61,7 @@ def test_head_on_turns_to_starboard(shared_registry, name):
     pol = make(shared_registry, name)
     obs = obstacles([[200.0, 0.0]], [[-3.0, 0.0]])
     d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
-    assert d.mode == "avoiding" and d.course > 0.0
+    assert d.mode == "avoiding" and d.heading > 0.0
     assert pol.encounter("OB0") == "head_on"
 
 
@@ -90,7 +91,7 @@ def test_choice_rotates_with_the_scene(shared_registry, name, sc, theta):
     d1 = pol_b.decide(0.0, eta1, nu, obs1, command(u, wrap_angle(heading + theta)))
     assert d0.mode == d1.mode
     assert d0.speed == pytest.approx(d1.speed, abs=1e-9)
-    assert abs(wrap_angle(d1.course - d0.course - theta)) < 1e-6
+    assert abs(wrap_angle(d1.heading - d0.heading - theta)) < 1e-6
 
 
 @pytest.mark.parametrize("name", ["vo", "pvo"])
@@ -105,8 +106,9 @@ def test_choice_is_outside_the_tvo_whenever_a_free_candidate_exists(shared_regis
         return
     grid_v = course_velocity(pol.grid_speeds, eta[2] + pol.grid_offsets)
     tvo = in_total_velocity_obstacle(eta[:2], grid_v, obs.position, obs.velocity, pol.radius, pol.horizon)
-    chosen = in_total_velocity_obstacle(eta[:2], course_velocity(d.speed, d.course)[None, :], obs.position,
-                                        obs.velocity, pol.radius, pol.horizon)[0]
+    chosen = in_total_velocity_obstacle(
+        eta[:2], course_velocity(d.speed, d.heading)[None, :], obs.position, obs.velocity, pol.radius, pol.horizon
+    )[0]
     if pol.last["free"].any():
         assert d.mode == "avoiding" and not chosen
         assert pol.last["free"][pol.last["index"]]
@@ -123,11 +125,11 @@ def test_policy_answers_when_no_candidate_is_free(shared_registry, name):
     d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0]), obs, command(3.0, 0.0))
     assert d.mode == "no_free_velocity"
     assert not pol.last["free"].any()
-    assert math.isfinite(d.speed) and math.isfinite(d.course)
+    assert math.isfinite(d.speed) and math.isfinite(d.heading)
     # the fallback takes the candidate whose predicted closest approach to its nearest obstacle is largest
     eta, nu = np.array([0.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0])
     _, future = pol.screen(eta, nu, obs, pol.grid_speeds, wrap_angle(pol.grid_offsets))
-    _, chosen = pol.screen(eta, nu, obs, np.array([d.speed]), np.array([d.course]))
+    _, chosen = pol.screen(eta, nu, obs, np.array([d.speed]), np.array([d.heading]))
     assert chosen[0] == pytest.approx(future.max(), abs=1e-6)
     assert chosen[0] > 9.0  # the obstacle 10 m ahead closes in at 1 m/s and no course in the window runs away from it
 
@@ -140,7 +142,7 @@ def test_early_stopping_search_equals_exhaustive_search(shared_registry, sc):
     nu = np.array([u, 0.05, 0.01])
     a = make(shared_registry, "pvo").decide(0.0, eta, nu, obs, command(u, heading))
     b = make(shared_registry, "pvo", exhaustive_search=True).decide(0.0, eta, nu, obs, command(u, heading))
-    assert (a.speed, a.course, a.mode) == (b.speed, b.course, b.mode)
+    assert (a.speed, a.heading, a.mode) == (b.speed, b.heading, b.mode)
 
 
 @pytest.mark.parametrize("name", ["vo", "pvo"])
@@ -154,13 +156,19 @@ def test_compiled_kernels_agree_with_numpy_reference(shared_registry, name, sc):
     a = fast.decide(0.0, eta, nu, obs, command(u, heading))
     b = ref.decide(0.0, eta, nu, obs, command(u, heading))
     assert (a.speed, a.mode) == (b.speed, b.mode)
-    assert a.course == pytest.approx(b.course, abs=1e-12)
+    assert a.heading == pytest.approx(b.heading, abs=1e-12)
     if fast.last is not None:
         np.testing.assert_array_equal(fast.last["free"], ref.last["free"])
 
 
-@given(u=st.floats(0.0, 8.0), v=st.floats(-1.0, 1.0), r=st.floats(-0.3, 0.3), psi=st.floats(-math.pi, math.pi),
-       speeds=st.lists(st.floats(0.0, 8.0), min_size=1, max_size=30), offsets=st.lists(st.floats(-1.6, 1.6), min_size=30, max_size=30))
+@given(
+    u=st.floats(0.0, 8.0),
+    v=st.floats(-1.0, 1.0),
+    r=st.floats(-0.3, 0.3),
+    psi=st.floats(-math.pi, math.pi),
+    speeds=st.lists(st.floats(0.0, 8.0), min_size=1, max_size=30),
+    offsets=st.lists(st.floats(-1.6, 1.6), min_size=30, max_size=30),
+)
 @settings(max_examples=40)
 def test_compiled_rollout_equals_reference_rollout(shared_registry, u, v, r, psi, speeds, offsets):
     plant = shared_registry.make("plant", "fossen3dof")
@@ -171,9 +179,9 @@ def test_compiled_rollout_equals_reference_rollout(shared_registry, u, v, r, psi
     eta0, nu0 = np.array([3.0, -7.0, psi]), np.array([u, v, r])
     s = np.array(speeds)
     c = psi + np.array(offsets[: len(s)])
-    step = lambda e, n, tau: semi_implicit_euler(plant, e, n, tau, 0.1)  # noqa: E731
+    reference = ReferenceRollout(ctl, lambda e, n, tau, h: semi_implicit_euler(plant, e, n, tau, h))
     a = fast(eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
-    b = reference_rollout(ctl, step, eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
+    b = reference(eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
     np.testing.assert_array_equal(a.t, b.t)
     assert a.steps == b.steps
     np.testing.assert_allclose(a.eta, b.eta, atol=1e-8)
@@ -203,7 +211,7 @@ def test_pvo_prediction_differs_from_linear_prediction(shared_registry):
 @given(U=st.floats(0.5, 8.0), v0=st.floats(-5.0, 5.0), e=st.floats(-30.0, 30.0), lookahead=st.floats(5.0, 80.0))
 def test_srf_compensation_solves_its_quadratic(U, v0, e, lookahead):
     k = radial_compensation(U, v0, e, lookahead)
-    if U <= abs(v0):
+    if abs(v0) >= U:
         assert math.isinf(k) or v0 == 0.0
         return
     assume(abs(v0) > 1e-6)
@@ -216,7 +224,7 @@ def test_srf_keeps_the_obstacle_to_port_in_head_on(shared_registry):
     pol = make(shared_registry, "sbg_srf")
     obs = obstacles([[30.0, 0.0]], [[-3.0, 0.0]])
     d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
-    assert d.mode == "collision_avoidance" and d.course > 0.0 and pol.lam == -1.0
+    assert d.mode == "collision_avoidance" and d.heading > 0.0 and pol.lam == -1.0
 
 
 def test_srf_switches_only_inside_the_switching_radius(shared_registry):

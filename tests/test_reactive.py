@@ -12,7 +12,9 @@ RECIPROCAL = SCENARIOS / "examples" / "reciprocal_head_on.yaml"
 
 
 def test_nested_component_params_are_validated_at_load(crossing_dict):
-    crossing_dict["components"] = {"traffic": {"kind": "reactive", "params": {"avoidance": {"kind": "pvo", "params": {"gama": 3}}}}}
+    crossing_dict["components"] = {
+        "traffic": {"kind": "reactive", "params": {"avoidance": {"kind": "pvo", "params": {"gama": 3}}}}
+    }
     with pytest.raises(ConfigError) as ei:
         resolve_scenario(crossing_dict, source="f.yaml")
     field, msg = ei.value.problems[0]
@@ -36,7 +38,7 @@ def test_reciprocal_head_on_both_vessels_turn_to_starboard():
     r = usvlab.run(RECIPROCAL)
     df = r.trajectory
     assert not r.metrics.collided and r.metrics.min_distance > 0.95 * 20.0
-    assert df["cross_track_error"].max() > 5.0           # own ship to starboard (east) of its path
-    assert df["obs.OV.y"].min() < 100.0 - 5.0              # the OV, heading south, moved to its starboard (west)
+    assert df["cross_track_error"].max() > 5.0  # own ship to starboard (east) of its path
+    assert df["obs.OV.y"].min() < 100.0 - 5.0  # the OV, heading south, moved to its starboard (west)
     # the own ship has to deviate less than against a non-reactive OV (paper head-on: about 20 m)
     assert df["cross_track_error"].abs().max() < 15.0

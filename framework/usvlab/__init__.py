@@ -3,46 +3,88 @@
 The public API::
 
     import usvlab
-    scenario = usvlab.load_scenario("scenarios/paper/head_on.yaml", ["components.avoidance.kind=none"])
-    result = usvlab.run(scenario)
+    scenario = usvlab.load_scenario("scenarios/paper/head_on.yaml")
+    result = usvlab.run(scenario.with_component("avoidance", "vo"))
     result.trajectory   # pandas DataFrame, one row per step
     result.metrics      # usvlab.Metrics
     result.save("out/head_on")
+
+The contract a plugin codes against (base classes, data types, protocols) is importable from
+here; see :mod:`usvlab.components` and :mod:`usvlab.hookspecs`.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 from .components import (
+    Array,
     AvoidanceContext,
     AvoidanceDecision,
     AvoidancePolicy,
+    ClosedLoopRollout,
     Component,
+    ComponentChoice,
     ComponentParams,
     Controller,
     GuidanceCommand,
     GuidanceLaw,
+    Integrate,
     Obstacles,
     PlantModel,
+    RolloutResult,
     TrafficContext,
     TrafficModel,
+    Vessel,
+    VesselFactory,
+    VesselState,
 )
 from .errors import ConfigError, SimulationError, UnknownComponentError, UsvlabError
 from .hookspecs import hookimpl
 from .kinematics import wrap_angle
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
-    "AvoidanceContext", "AvoidanceDecision", "AvoidancePolicy", "Component", "ComponentParams",
-    "ConfigError", "Controller", "GuidanceCommand", "GuidanceLaw", "Metrics", "Obstacles",
-    "PlantModel", "RunResult", "Scenario", "SimulationError", "TrafficContext", "TrafficModel", "UnknownComponentError",
-    "UsvlabError", "hookimpl", "load_scenario", "make_registry", "resolve_scenario", "run", "wrap_angle",
+    "Array",
+    "AvoidanceContext",
+    "AvoidanceDecision",
+    "AvoidancePolicy",
+    "ClosedLoopRollout",
+    "Component",
+    "ComponentChoice",
+    "ComponentParams",
+    "ConfigError",
+    "Controller",
+    "GuidanceCommand",
+    "GuidanceLaw",
+    "Integrate",
+    "Metrics",
+    "Obstacles",
+    "PlantModel",
+    "RolloutResult",
+    "RunResult",
+    "Scenario",
+    "SimulationError",
+    "TrafficContext",
+    "TrafficModel",
+    "UnknownComponentError",
+    "UsvlabError",
+    "Vessel",
+    "VesselFactory",
+    "VesselState",
+    "hookimpl",
+    "load_scenario",
+    "make_registry",
+    "resolve_scenario",
+    "run",
+    "wrap_angle",
 ]
 
 
-def __getattr__(name: str):
-    # The engine, config and API import the registry; load them lazily so that
-    # plugins importing ``usvlab`` for the base classes stay cheap and acyclic.
+def __getattr__(name: str) -> Any:
+    # The engine, config and API import the registry; load them lazily so that plugins
+    # importing ``usvlab`` for the base classes stay cheap and acyclic.
     if name in ("load_scenario", "resolve_scenario", "Scenario"):
         from . import config
 

@@ -1,18 +1,51 @@
-"""The Python API behind the CLI: run a scenario, get a table and metrics, save them."""
+"""The Python API: every command of the CLI is a thin shell over a function here.
+
+``registry`` is explicit everywhere: pass the registry your components are registered in
+(:func:`usvlab.make_registry` with your plugins); ``None`` means the installed plugins
+(:func:`usvlab.registry.default_registry`).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any
 
 import pandas as pd
 
-from .config import Scenario, dump_scenario, load_scenario
+from .batch import (
+    Outcome,
+    default_workers,
+    metrics_frame,
+    parse_vary,
+    write_tables,
+)
+from .batch import compare as compare_batch
+from .batch import sweep as sweep_batch
+from .config import (
+    Scenario,
+    apply_overrides,
+    dump_scenario,
+    load_scenario,
+    read_config_file,
+    resolve_scenario,
+    switch_component,
+)
 from .engine import simulate
-from .io import atomic_path, atomic_write_json
+from .errors import UsvlabError
 from .metrics import Metrics, compute_metrics
-from .registry import Registry
+from .registry import Registry, default_registry
+from .storage import atomic_path, atomic_write_json
+
+#: The paper's scenarios in its order (Tables 3-4).
+PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
+#: Frame readings of the paper's tables and the template folders holding them.
+READINGS = {"ned": "paper", "enu": "paper_enu"}
+
+
+def _registry(registry: Registry | None) -> Registry:
+    return default_registry() if registry is None else registry
 
 
 @dataclass
@@ -26,20 +59,42 @@ class RunResult:
     def save(self, out_dir: str | Path, *, figures: bool = True) -> Path:
         """Write ``config.yaml``, ``trajectory.parquet``, figures and ``metrics.json`` to ``out_dir``.
 
-        Every file is written atomically; ``metrics.json`` comes last, so its
-        presence means the run's outputs are complete.
+        Every file is written atomically; ``metrics.json`` comes last, so its presence means
+        the run's outputs are complete.
         """
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
         dump_scenario(self.scenario, out / "config.yaml")
         with atomic_path(out / "trajectory.parquet") as tmp:
             self.trajectory.to_parquet(tmp, index=False)
         if figures:
             from .plotting import save_run_figures
 
-            save_run_figures([(self.scenario.components.avoidance.kind, self.trajectory)], self.scenario, out)
+            save_run_figures([(self.scenario.component("avoidance").kind, self.trajectory)], self.scenario, out)
         atomic_write_json(out / "metrics.json", self.metrics.model_dump(mode="json"))
         return out
+
+
+def load(
+    path: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    kinds: Mapping[str, str | None] | None = None,
+    registry: Registry | None = None,
+) -> Scenario:
+    """Read a scenario file, switch components and apply ``dotted=value`` overrides, validate.
+
+    Parameters
+    ----------
+    kinds
+        ``{family: kind}``: components to use instead of the file's (``None`` values are
+        ignored); a component that changes starts from its default parameters.
+    """
+    registry = _registry(registry)
+    data = read_config_file(path)
+    for family, kind in (kinds or {}).items():
+        if kind is not None:
+            data = switch_component(data, family, kind)
+    return resolve_scenario(apply_overrides(data, overrides), source=str(path), registry=registry)
 
 
 def run(
@@ -49,13 +104,152 @@ def run(
     registry: Registry | None = None,
 ) -> RunResult:
     """Run a scenario (a :class:`Scenario` or a file path, with ``dotted=value`` overrides)."""
+    registry = _registry(registry)
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides, registry=registry)
     elif overrides:
-        from .config import apply_overrides, resolve_scenario
-
         scenario = resolve_scenario(
             apply_overrides(scenario.model_dump(mode="json"), overrides), source="--set", registry=registry
         )
     out = simulate(scenario, registry)
     return RunResult(scenario, out.trajectory, compute_metrics(scenario, out.trajectory, out.wall_time))
+
+
+def compose(
+    base: str | Path,
+    output: str | Path,
+    *,
+    name: str | None = None,
+    overrides: Sequence[str] = (),
+    kinds: Mapping[str, str | None] | None = None,
+    registry: Registry | None = None,
+) -> Scenario:
+    """Mix components into a complete scenario and write it (every default spelled out) to ``output``."""
+    sc = load(base, [*([f"name={name}"] if name else []), *overrides], kinds=kinds, registry=registry)
+    dump_scenario(sc, output)
+    return sc
+
+
+def check_policies(policies: Sequence[str], registry: Registry | None = None) -> list[str]:
+    """``policies`` after checking each is a registered avoidance policy (unknown names suggest close ones)."""
+    registry = _registry(registry)
+    if not policies:
+        raise UsvlabError("at least one avoidance policy is needed")
+    for p in policies:
+        registry.info("avoidance", p)
+    return list(policies)
+
+
+def compare(
+    scenario: Scenario,
+    policies: Sequence[str],
+    out_dir: str | Path,
+    *,
+    registry: Registry | None = None,
+    workers: int | None = None,
+    figures: bool = True,
+    policy_overrides: Mapping[str, Sequence[str]] | None = None,
+) -> tuple[list[Outcome], pd.DataFrame]:
+    """The same scenario with each policy: each run's outputs, ``metrics.md``/``.csv`` and overlaid figures."""
+    registry = _registry(registry)
+    return compare_batch(
+        scenario,
+        check_policies(policies, registry),
+        Path(out_dir),
+        registry=registry,
+        workers=workers or default_workers(),
+        figures=figures,
+        policy_overrides=policy_overrides,
+    )
+
+
+def sweep(
+    scenario: Scenario,
+    policies: Sequence[str],
+    vary: Sequence[str],
+    out_dir: str | Path,
+    *,
+    registry: Registry | None = None,
+    workers: int | None = None,
+    figures: bool = False,
+) -> tuple[list[Outcome], pd.DataFrame]:
+    """Every combination of the ``vary`` items (``dotted.path=v1,v2,...``) with every policy."""
+    registry = _registry(registry)
+    return sweep_batch(
+        scenario,
+        check_policies(policies, registry),
+        parse_vary(vary),
+        Path(out_dir),
+        registry=registry,
+        workers=workers or default_workers(),
+        figures=figures,
+    )
+
+
+def paper(
+    out_dir: str | Path = "runs/paper",
+    *,
+    policies: Sequence[str] = ("pvo", "vo", "sbg_srf"),
+    reading: str = "both",
+    registry: Registry | None = None,
+    workers: int | None = None,
+    figures: bool = True,
+) -> tuple[list[Outcome], pd.DataFrame]:
+    """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table.
+
+    Parameters
+    ----------
+    reading
+        ``ned`` (the tables' ``(x, y)`` as north, east), ``enu`` (as east, north) or ``both``;
+        see the documentation's "Reproducing the paper".
+
+    Writes ``out_dir/<scenario>/`` per scenario (as :func:`compare`) and ``summary.md`` /
+    ``summary.csv``; returns every outcome and the summary table.
+    """
+    from .templates import template_path
+
+    registry = _registry(registry)
+    if reading not in (*READINGS, "both"):
+        raise UsvlabError(f"reading must be one of ned, enu, both (got {reading!r})")
+    folders = list(READINGS.values()) if reading == "both" else [READINGS[reading]]
+    policies = check_policies(policies, registry)
+    out = Path(out_dir)
+    frames, outcomes = [], []
+    for folder in folders:
+        for name in PAPER_ORDER:
+            sc = load_scenario(template_path(f"{folder}/{name}"), registry=registry)
+            o, frame = compare(sc, policies, out / sc.name, registry=registry, workers=workers, figures=figures)
+            frames.append(frame)
+            outcomes += o
+    summary = pd.concat(frames, ignore_index=True) if frames else metrics_frame([])
+    write_tables(summary, out, "summary")
+    return outcomes, summary
+
+
+def montecarlo(
+    spec_path: str | Path,
+    out_dir: str | Path | None = None,
+    *,
+    overrides: Sequence[str] = (),
+    registry: Registry | None = None,
+    workers: int | None = None,
+    figures: bool = False,
+    progress: Any = None,
+) -> tuple[list[Outcome], pd.DataFrame, Path]:
+    """Random encounters from a Monte-Carlo spec file; returns outcomes, the summary and the output folder."""
+    from .montecarlo import load_spec, run_batch
+
+    registry = _registry(registry)
+    spec = load_spec(spec_path, overrides)
+    check_policies(spec.policies, registry)
+    out = Path(out_dir) if out_dir is not None else Path("runs") / "montecarlo" / spec.name
+    outcomes, summary = run_batch(
+        spec,
+        out,
+        registry=registry,
+        workers=workers or default_workers(),
+        figures=figures,
+        relative_to=Path(spec_path).parent,
+        progress=progress,
+    )
+    return outcomes, summary, out

@@ -1,25 +1,31 @@
-"""Many runs at once: policies compared on one scenario, scenario sets, failures recorded.
+"""Many runs at once: policies compared on one scenario, parameter sweeps, failures recorded.
 
-Runs are independent processes' work (``concurrent.futures``); a run that
-fails (bad component parameters, a numerical blow-up) is recorded with its
-reason in the table and an ``error.txt`` in its folder, and the others go on.
+A batch is a list of :class:`Job` (a resolved scenario and its output folder); :func:`execute`
+runs them in worker processes (``concurrent.futures``) that use the registry of the caller, so
+components registered from Python take part.  A run that fails (a numerical blow-up, a
+component error) is recorded with its reason in the table and an ``error.txt`` in its folder;
+a job whose scenario could not even be built carries that reason; the others go on.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 import os
 import traceback
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import pandas as pd
 
 from .config import Scenario, apply_overrides, resolve_scenario
 from .errors import UsvlabError
-from .io import atomic_path, atomic_write_text
+from .registry import Registry
+from .storage import atomic_path, atomic_write_text
 
 #: Columns of the Markdown comparison table, in order (``metrics.csv`` holds every metric).
 TABLE_COLUMNS = [
@@ -41,6 +47,31 @@ TABLE_COLUMNS = [
 ]
 
 
+@dataclass(frozen=True)
+class Job:
+    """One run of a batch: what to run (or why it cannot be built) and where its outputs go.
+
+    Attributes
+    ----------
+    name
+        The scenario's name, for tables.
+    avoidance
+        The avoidance policy's kind, for tables.
+    out_dir
+        The run's output folder.
+    scenario
+        The resolved scenario, ``None`` if it could not be built.
+    error
+        Why it could not be built.
+    """
+
+    name: str
+    avoidance: str
+    out_dir: Path
+    scenario: Scenario | None = None
+    error: str | None = None
+
+
 @dataclass
 class Outcome:
     """One run of a batch: its metrics, or why it failed."""
@@ -53,79 +84,130 @@ class Outcome:
 
     @property
     def ok(self) -> bool:
+        """The run finished and its outputs are written."""
         return self.error is None
 
 
-def _run_one(data: dict[str, Any], source: str, out_dir: str, figures: bool) -> tuple[dict[str, Any] | None, str | None]:
+_WORKER_REGISTRY: Registry | None = None
+
+
+def _init_worker(registry: Registry) -> None:
+    global _WORKER_REGISTRY
+    _WORKER_REGISTRY = registry
+
+
+def _run_job(job: Job, figures: bool, registry: Registry | None = None) -> tuple[dict[str, Any] | None, str | None]:
     from .api import run
 
-    out = Path(out_dir)
-    try:
-        scenario = resolve_scenario(data, source=source)
-        result = run(scenario)
-        result.save(out, figures=figures)
-        return result.metrics.model_dump(mode="json"), None
-    except UsvlabError as exc:
-        msg = detail = str(exc)
-    except Exception as exc:  # a bug in a component must not take the batch down
-        msg = f"{type(exc).__name__}: {exc}"
-        detail = f"{msg}\n\n{traceback.format_exc()}"
-    atomic_write_text(out / "error.txt", detail + "\n")
+    reg = registry if registry is not None else _WORKER_REGISTRY
+    assert reg is not None, "worker started without a registry"
+    if job.scenario is None:
+        msg = detail = job.error or "scenario could not be built"
+    else:
+        try:
+            result = run(job.scenario, registry=reg)
+            result.save(job.out_dir, figures=figures)
+            return result.metrics.model_dump(mode="json"), None
+        except UsvlabError as exc:
+            msg = detail = str(exc)
+        except Exception as exc:  # a bug in a component must not take the batch down
+            msg = f"{type(exc).__name__}: {exc}"
+            detail = f"{msg}\n\n{traceback.format_exc()}"
+    atomic_write_text(job.out_dir / "error.txt", detail + "\n")
     return None, msg
 
 
-def policy_switch(current_kind: str, policy: str) -> list[str]:
-    """Overrides that select ``policy``: its own defaults unless it is the scenario's policy already."""
-    return [f"components.avoidance.kind={policy}"] + ([] if current_kind == policy else ["components.avoidance.params={}"])
-
-
-def run_policies(
-    scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True,
-    policy_overrides: dict[str, Sequence[str]] | None = None,
-) -> list[Outcome]:
-    """Run ``scenario`` once per avoidance policy, outputs in ``out_dir/<policy>``.
-
-    The scenario's own avoidance parameters are kept for the policy it names;
-    the others start from their defaults.  ``policy_overrides`` maps a policy
-    to extra ``dotted=value`` overrides.
-    """
-    tasks = []
-    base = scenario.model_dump(mode="json")
-    for pol in policies:
-        ov = policy_switch(scenario.components.avoidance.kind, pol) + list((policy_overrides or {}).get(pol, ()))
-        tasks.append((scenario.name, pol, apply_overrides(base, ov), Path(out_dir) / pol))
-    return execute(tasks, jobs, figures)
+def default_workers() -> int:
+    """One worker process per core."""
+    return max(1, os.cpu_count() or 1)
 
 
 def execute(
-    tasks: list[tuple[str, str, dict[str, Any], Path]], jobs: int, figures: bool,
+    jobs: Sequence[Job],
+    registry: Registry,
+    *,
+    workers: int = 1,
+    figures: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[Outcome]:
-    """Run ``(name, policy, scenario mapping, out_dir)`` tasks, in parallel processes if ``jobs > 1``.
+    """Run the jobs, in ``workers`` processes if more than one; outcomes in the jobs' order.
 
     ``progress(done, total)`` is called after each finished run.
     """
-    jobs = max(1, min(jobs, len(tasks)))
-    total = len(tasks)
+    workers = max(1, min(workers, len(jobs)))
+    total = len(jobs)
     results: list[tuple[dict[str, Any] | None, str | None]] = [(None, "not run")] * total
-    if jobs == 1:
-        for i, (name, pol, data, out) in enumerate(tasks):
-            results[i] = _run_one(data, f"{name} [{pol}]", str(out), figures)
+    if workers == 1:
+        for i, job in enumerate(jobs):
+            results[i] = _run_job(job, figures, registry)
             if progress:
                 progress(i + 1, total)
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_run_one, data, f"{name} [{pol}]", str(out), figures): i
-                       for i, (name, pol, data, out) in enumerate(tasks)}
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(registry,)) as pool:
+            futures = {pool.submit(_run_job, job, figures): i for i, job in enumerate(jobs)}
             for done, fut in enumerate(as_completed(futures), 1):
                 results[futures[fut]] = fut.result()
                 if progress:
                     progress(done, total)
-    return [Outcome(name, pol, out, m, err) for (name, pol, _, out), (m, err) in zip(tasks, results)]
+    return [Outcome(j.name, j.avoidance, j.out_dir, m, err) for j, (m, err) in zip(jobs, results)]
 
 
-def default_jobs() -> int:
-    return max(1, min(os.cpu_count() or 1, 4))
+def variant(
+    scenario: Scenario,
+    registry: Registry,
+    *,
+    avoidance: str | None = None,
+    overrides: Sequence[str] = (),
+    source: str | None = None,
+) -> Scenario:
+    """``scenario`` with another avoidance policy (its own defaults unless it is the scenario's) and overrides."""
+    sc = scenario if avoidance is None else scenario.with_component("avoidance", avoidance, registry=registry)
+    if not overrides:
+        return sc
+    data = apply_overrides(sc.model_dump(mode="json"), overrides, source=source or "--set")
+    return resolve_scenario(data, source=source or f"{sc.name} with overrides", registry=registry)
+
+
+def _job(name: str, avoidance: str, out_dir: Path, build: Callable[[], Scenario]) -> Job:
+    try:
+        return Job(name, avoidance, out_dir, scenario=build())
+    except UsvlabError as exc:
+        return Job(name, avoidance, out_dir, error=str(exc))
+
+
+def run_policies(
+    scenario: Scenario,
+    policies: Sequence[str],
+    out_dir: Path,
+    *,
+    registry: Registry,
+    workers: int = 1,
+    figures: bool = True,
+    policy_overrides: Mapping[str, Sequence[str]] | None = None,
+) -> list[Outcome]:
+    """Run ``scenario`` once per avoidance policy, outputs in ``out_dir/<policy>``.
+
+    The scenario's own avoidance parameters are kept for the policy it names; the others
+    start from their defaults.  ``policy_overrides`` maps a policy to extra ``dotted=value``
+    overrides.
+    """
+    jobs = [
+        _job(
+            scenario.name,
+            pol,
+            Path(out_dir) / pol,
+            functools.partial(
+                variant,
+                scenario,
+                registry,
+                avoidance=pol,
+                overrides=(policy_overrides or {}).get(pol, ()),
+                source=f"{scenario.name} [{pol}]",
+            ),
+        )
+        for pol in policies
+    ]
+    return execute(jobs, registry, workers=workers, figures=figures)
 
 
 def one_line(message: str, limit: int = 200) -> str:
@@ -160,7 +242,6 @@ def markdown_table(frame: pd.DataFrame) -> str:
 def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> tuple[Path, Path]:
     """``<stem>.csv`` (every metric) and ``<stem>.md`` (the comparison table), atomically."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_path(out_dir / f"{stem}.csv") as tmp:
         frame.to_csv(tmp, index=False)
     md = atomic_write_text(out_dir / f"{stem}.md", markdown_table(frame))
@@ -168,12 +249,20 @@ def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> t
 
 
 def compare(
-    scenario: Scenario, policies: Sequence[str], out_dir: Path, *, jobs: int = 1, figures: bool = True,
-    policy_overrides: dict[str, Sequence[str]] | None = None,
+    scenario: Scenario,
+    policies: Sequence[str],
+    out_dir: Path,
+    *,
+    registry: Registry,
+    workers: int = 1,
+    figures: bool = True,
+    policy_overrides: Mapping[str, Sequence[str]] | None = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Run the policies, write every run, the comparison tables and the overlaid figures."""
     out_dir = Path(out_dir)
-    outcomes = run_policies(scenario, policies, out_dir, jobs=jobs, figures=figures, policy_overrides=policy_overrides)
+    outcomes = run_policies(
+        scenario, policies, out_dir, registry=registry, workers=workers, figures=figures, policy_overrides=policy_overrides
+    )
     frame = metrics_frame(outcomes)
     write_tables(frame, out_dir)
     ok = [o for o in outcomes if o.ok]
@@ -202,37 +291,48 @@ def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
 
 
 def sweep(
-    scenario: Scenario, policies: Sequence[str], vary: Sequence[tuple[str, Sequence[Any]]], out_dir: Path, *,
-    jobs: int = 1, figures: bool = False,
+    scenario: Scenario,
+    policies: Sequence[str],
+    vary: Sequence[tuple[str, Sequence[Any]]],
+    out_dir: Path,
+    *,
+    registry: Registry,
+    workers: int = 1,
+    figures: bool = False,
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Every combination of the ``vary`` values (a Cartesian product) with every policy.
 
-    Writes each run to ``out_dir/<combination>/<policy>``, and ``sweep.csv`` /
-    ``sweep.md`` with one row per run: the varied values, then the metrics.
-    A combination a policy cannot take (an unknown parameter, an invalid value)
-    fails that run with the reason; the others go on.
+    Writes each run to ``out_dir/<combination>/<policy>``, and ``sweep.csv`` / ``sweep.md``
+    with one row per run: the varied values, then the metrics.  A combination a policy cannot
+    take (an unknown parameter, an invalid value) fails that run with the reason; the others
+    go on.
     """
-    import itertools
-
     out_dir = Path(out_dir)
-    base = scenario.model_dump(mode="json")
     keys = [k for k, _ in vary]
     combos = list(itertools.product(*[v for _, v in vary])) or [()]
-    tasks, settings = [], []
+    jobs, settings = [], []
+    policy_base = {pol: variant(scenario, registry, avoidance=pol) for pol in policies}
     for combo in combos:
         label = "_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"
+        overrides = [f"{k}={v}" for k, v in zip(keys, combo)]
         for pol in policies:
+            base = policy_base[pol].model_dump(mode="json")
             # a malformed path fails here for every combination alike: the whole sweep stops with it
-            data = apply_overrides(base, policy_switch(scenario.components.avoidance.kind, pol)
-                                   + [f"{k}={v}" for k, v in zip(keys, combo)])
-            tasks.append((scenario.name, pol, data, out_dir / label / pol))
+            data = apply_overrides(base, overrides)
+            jobs.append(
+                _job(
+                    scenario.name,
+                    pol,
+                    out_dir / label / pol,
+                    functools.partial(resolve_scenario, data, source=f"{scenario.name} [{pol}]", registry=registry),
+                )
+            )
             settings.append(dict(zip(keys, combo)))
-    outcomes = execute(tasks, jobs, figures)
+    outcomes = execute(jobs, registry, workers=workers, figures=figures)
     frame = metrics_frame(outcomes)
     frame.insert(2, "setting", [o.out_dir.parent.name for o in outcomes])
     for i, k in enumerate(keys):
         frame.insert(3 + i, k, [s[k] for s in settings])
-    out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_path(out_dir / "sweep.csv") as tmp:
         frame.to_csv(tmp, index=False)
     view = frame.copy()
@@ -259,4 +359,4 @@ def markdown_table_of(view: pd.DataFrame, names: dict[str, str]) -> str:
         return "-" if v is None else v
 
     cells = pd.DataFrame({c: [fmt(v, c in INTEGER_COLUMNS) for v in view[c]] for c in view.columns})
-    return cells.rename(columns=names).to_markdown(index=False, disable_numparse=True) + "\n"
+    return str(cells.rename(columns=names).to_markdown(index=False, disable_numparse=True)) + "\n"

@@ -17,27 +17,29 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import platform
 import statistics
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from .components import GuidanceCommand, Obstacles
-from .batch import policy_switch
-from .engine import bound_policy
+from .components import AvoidancePolicy, GuidanceCommand, Obstacles
 from .integrators import semi_implicit_euler
 from .kinematics import course_velocity
 from .registry import Registry, default_registry
-from .rollout import reference_rollout
+from .rollout import ReferenceRollout
+from .vessel import bound_policy
 
 
 def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[float, Any]:
     """Median seconds per call over repetitions lasting at least ``min_time``."""
-    times, out = [], None
+    times: list[float] = []
+    out: Any = None
     t_end = time.perf_counter() + min_time
     while len(times) < min_reps or time.perf_counter() < t_end:
         t0 = time.perf_counter()
@@ -46,10 +48,8 @@ def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[
     return statistics.median(times), out
 
 
-def _policy(registry: Registry, name: str, **params: Any):
-    pol = bound_policy(registry, name, params)
-    ctx = pol.context
-    return ctx.plant, ctx.controller, pol, ctx.extras.get("closed_loop_rollout"), ctx.step
+def _policy(registry: Registry, name: str, **params: Any) -> AvoidancePolicy:
+    return bound_policy(registry, name, params)
 
 
 def crossing_traffic(m: int, rng: np.random.Generator) -> Obstacles:
@@ -64,23 +64,23 @@ def crossing_traffic(m: int, rng: np.random.Generator) -> Obstacles:
     return Obstacles(tuple(f"OB{i}" for i in range(m)), pos, vel, np.full(m, 8.0))
 
 
-def batch_throughput(n_samples: int) -> dict[str, float]:
+def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
     """Monte-Carlo batch throughput with ``pvo`` (runs per wall second), serial and on every core."""
     import tempfile
     from pathlib import Path
 
-    from .batch import default_jobs
+    from .batch import default_workers
     from .montecarlo import MonteCarloSpec, run_batch
 
     spec = MonteCarloSpec(name="bench", base="paper/head_on", runs=n_samples, seed=1, policies=["pvo"])
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        run_batch(spec.model_copy(update={"runs": 1}), Path(tmp) / "warm-up", jobs=1)
-        for jobs in sorted({1, default_jobs()}):
+        run_batch(spec.model_copy(update={"runs": 1}), Path(tmp) / "warm-up", registry=registry, workers=1)
+        for jobs in sorted({1, default_workers()}):
             t0 = time.perf_counter()
-            outcomes, _ = run_batch(spec, Path(tmp) / f"j{jobs}", jobs=jobs)
+            outcomes, _ = run_batch(spec, Path(tmp) / f"j{jobs}", registry=registry, workers=jobs)
             wall = time.perf_counter() - t0
-            sim = sum(o.metrics["sim_time"] for o in outcomes if o.ok)
+            sim = sum(o.metrics["sim_time"] for o in outcomes if o.metrics is not None)
             out[f"runs_per_s_jobs_{jobs}"] = len(outcomes) / wall
             out[f"simulated_s_per_wall_s_jobs_{jobs}"] = sim / wall
     return out
@@ -90,26 +90,28 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dic
     """Measure and return the figures described in the module docstring."""
     registry = registry or default_registry()
     min_time = 0.2 if quick else 1.0
-    plant, ctl, pvo, fast, step = _policy(registry, "pvo")
+    pvo: Any = _policy(registry, "pvo")  # the built-in pvo: its grid is read below
+    ctx = pvo.context
+    plant, ctl, fast = ctx.plant, ctx.controller, ctx.rollout
     eta0, nu0 = np.array([0.0, 0.0, 0.3]), np.array([4.0, 0.1, 0.02])
     speeds = pvo.grid_speeds
     courses = eta0[2] + pvo.grid_offsets
     tol, cap = math.radians(1.0), 150
-    out: dict[str, Any] = {"grid_candidates": int(len(speeds))}
+    out: dict[str, Any] = {"grid_candidates": len(speeds)}
 
-    if fast is not None:
+    if not isinstance(fast, ReferenceRollout):
         fast(eta0, nu0, speeds, courses, 0.1, tol, cap)  # compile / load the cache
         sec, res = _timeit(lambda: fast(eta0, nu0, speeds, courses, 0.1, tol, cap), min_time)
         out["pvo_candidate_steps_per_s"] = res.steps / sec
         out["pvo_rollout_ms"] = 1e3 * sec
         out["candidate_steps_per_rollout"] = res.steps
-    ref_step = lambda e, n, tau: semi_implicit_euler(plant, e, n, tau, 0.1)  # noqa: E731
-    sec, res = _timeit(lambda: reference_rollout(ctl, ref_step, eta0, nu0, speeds, courses, 0.1, tol, cap), min_time, 2)
+    reference = ReferenceRollout(ctl, lambda e, n, tau, h: semi_implicit_euler(plant, e, n, tau, h))
+    sec, res = _timeit(lambda: reference(eta0, nu0, speeds, courses, 0.1, tol, cap), min_time, 2)
     out["pvo_reference_candidate_steps_per_s"] = res.steps / sec
     if "pvo_candidate_steps_per_s" in out:
         out["compiled_speedup"] = out["pvo_candidate_steps_per_s"] / out["pvo_reference_candidate_steps_per_s"]
 
-    _, _, pvo_ex, _, _ = _policy(registry, "pvo", exhaustive_search=True)
+    pvo_ex = _policy(registry, "pvo", exhaustive_search=True)
     rng = np.random.default_rng(1)
     own_eta, own_nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
     cmd = GuidanceCommand(np.array([4.0]), np.array([0.0]), np.zeros(1), np.zeros(1))
@@ -118,31 +120,37 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dic
         obs = crossing_traffic(m, rng)
         for pol, key in ((pvo, "pvo_decision_ms"), (pvo_ex, "pvo_decision_exhaustive_ms")):
             pol.decide(0.0, own_eta, own_nu, obs, cmd)
-            sec, dec = _timeit(lambda: pol.decide(0.0, own_eta, own_nu, obs, cmd), min_time / 2)
+            sec, dec = _timeit(functools.partial(pol.decide, 0.0, own_eta, own_nu, obs, cmd), min_time / 2)
             out[key][str(m)] = 1e3 * sec
         out["pvo_decision_mode"][str(m)] = dec.mode
 
     from .api import run
+    from .config import load_scenario
     from .templates import template_path
 
+    table4 = load_scenario(template_path("paper/multi_vessel"), registry=registry)
     rtf: dict[str, float] = {}
     for name in ("pvo", "vo", "sbg_srf", "none"):
         if quick and name != "pvo":
             continue
-        overrides = policy_switch("pvo", name)  # the Table 4 scenario's own policy is pvo
-        run(template_path("paper/multi_vessel"), overrides, registry=registry)  # warm-up
+        sc = table4.with_component("avoidance", name, registry=registry)
+        run(sc, registry=registry)  # warm-up
         vals = []
         for _ in range(1 if quick else 3):
-            m_ = run(template_path("paper/multi_vessel"), overrides, registry=registry).metrics
+            m_ = run(sc, registry=registry).metrics
             vals.append(m_.sim_time / m_.wall_time)
         rtf[name] = statistics.median(vals)
     out["realtime_factor_multi_vessel"] = rtf["pvo"]
     out["realtime_factor_multi_vessel_by_policy"] = rtf
-    out["batch"] = batch_throughput(4 if quick else 16)
+    out["batch"] = batch_throughput(4 if quick else 16, registry)
     import numba
 
     out["machine"] = {
-        "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
-        "cpu_count": os.cpu_count(), "processor": platform.machine(), "numba_threads": numba.get_num_threads(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "cpu_count": os.cpu_count(),
+        "processor": platform.machine(),
+        "numba_threads": numba.get_num_threads(),
     }
     return out

@@ -1,17 +1,18 @@
-"""The ``usvlab`` command line (typer).  Every command goes through the Python API."""
+"""The ``usvlab`` command line (typer): every command is a thin shell over :mod:`usvlab.api`."""
 
 from __future__ import annotations
 
 import functools
+import inspect
 import json
-import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, Callable, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 
-from .components import FAMILIES
 from .errors import ConfigError, SimulationError, UsvlabError
+from .families import FAMILIES
 
 app = typer.Typer(
     name="usvlab",
@@ -22,9 +23,9 @@ app = typer.Typer(
 )
 
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
-KindOpt = Annotated[Optional[str], typer.Option(help="component name (shortcut for components.<family>.kind)")]
-JobsOpt = Annotated[int, typer.Option(help="parallel runs (0: one process per core, at most 4)")]
+WorkersOpt = Annotated[int, typer.Option("--workers", "--jobs", help="parallel runs (0: one process per core)")]
 PoliciesOpt = Annotated[str, typer.Option(help="comma-separated avoidance policies")]
+FiguresOpt = Annotated[bool, typer.Option(help="write the PNG figures")]
 
 
 def _fail(message: str, code: int) -> None:
@@ -52,71 +53,88 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
-def _kind_overrides(base: dict[str, Any], **kinds: Optional[str]) -> list[str]:
-    """``--avoidance vo`` and friends as overrides; params are reset when the kind changes."""
-    out = []
-    comps = base.get("components") or {}
-    for family, kind in kinds.items():
-        if kind is None:
-            continue
-        out.append(f"components.{family}.kind={kind}")
-        if (comps.get(family) or {}).get("kind") != kind:
-            out.append(f"components.{family}.params={{}}")
-    return out
+def component_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Give a command one ``--<family>`` option per component family; they arrive as ``kinds``."""
+    sig = inspect.signature(fn, eval_str=True)
+    params = [p for p in sig.parameters.values() if p.name != "kinds"]
+    extra = [
+        inspect.Parameter(
+            name,
+            inspect.Parameter.KEYWORD_ONLY,
+            default=None,
+            annotation=Annotated[
+                Optional[str],
+                typer.Option(f"--{name}", help=f"{fam.description}: component kind (shortcut for components.{name}.kind)"),
+            ],
+        )
+        for name, fam in FAMILIES.items()
+    ]
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        kinds = {name: kwargs.pop(name, None) for name in FAMILIES}
+        return fn(*args, kinds=kinds, **kwargs)
+
+    wrapper.__signature__ = sig.replace(parameters=params + extra)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {p.name: p.annotation for p in params + extra}
+    return wrapper
 
 
-def _load(path: Path, overrides: list[str], **kinds: Optional[str]):
-    from .config import apply_overrides, read_config_file, resolve_scenario
+def _policies(text: str) -> list[str]:
+    return [p.strip() for p in text.split(",") if p.strip()]
 
-    data = read_config_file(path)
-    data = apply_overrides(data, _kind_overrides(data, **kinds) + list(overrides))
-    return resolve_scenario(data, source=str(path))
+
+def _workers(n: int) -> int | None:
+    return n or None
+
+
+def _components_line(sc: Any) -> str:
+    return " ".join(f"{f}={sc.component(f).kind}" for f in FAMILIES)
 
 
 @app.command()
 @handle_errors
+@component_options
 def run(
     scenario: Annotated[Path, typer.Argument(help="scenario file (YAML or TOML)")],
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/<name>)")] = None,
     set_: SetOpt = None,
-    plant: KindOpt = None,
-    traffic: KindOpt = None,
-    guidance: KindOpt = None,
-    avoidance: KindOpt = None,
-    controller: KindOpt = None,
-    figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
+    figures: FiguresOpt = True,
+    kinds: Optional[dict[str, Optional[str]]] = None,
 ) -> None:
     """Run one scenario and write config.yaml, trajectory.parquet, metrics.json and figures."""
-    from .api import run as run_api
+    from . import api
 
-    sc = _load(scenario, set_ or [], plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
-    result = run_api(sc)
+    sc = api.load(scenario, set_ or [], kinds=kinds)
+    result = api.run(sc)
     out = out or Path("runs") / sc.name
     result.save(out, figures=figures)
     m = result.metrics
     dmin = "n/a" if m.min_distance is None else f"{m.min_distance:.2f} m"
+    goal = f"reached at {m.time_to_goal:.1f} s" if m.reached_goal and m.time_to_goal is not None else "not reached"
     typer.echo(
         f"{sc.name} [{m.avoidance}]: min distance {dmin} (d_min {m.d_min:g} m), "
-        f"safety {'VIOLATED' if m.safety_violated else 'kept'}, collided {m.collided}, "
-        f"goal {'reached at %.1f s' % m.time_to_goal if m.reached_goal else 'not reached'}, "
+        f"safety {'VIOLATED' if m.safety_violated else 'kept'}, collided {m.collided}, goal {goal}, "
         f"{m.sim_time:.1f} s simulated in {m.wall_time:.2f} s -> {out}"
     )
 
 
 @app.command()
 @handle_errors
+@component_options
 def validate(
     scenario: Annotated[Path, typer.Argument(help="scenario file (YAML or TOML)")],
     set_: SetOpt = None,
     show: Annotated[bool, typer.Option(help="print the resolved config")] = False,
+    kinds: Optional[dict[str, Optional[str]]] = None,
 ) -> None:
     """Check a scenario file; print what it resolves to."""
-    sc = _load(scenario, set_ or [])
-    c = sc.components
+    from . import api
+
+    sc = api.load(scenario, set_ or [], kinds=kinds)
     typer.echo(
         f"{scenario}: valid scenario {sc.name!r}: {sc.duration:g} s at dt {sc.dt:g} s, "
-        f"{len(sc.obstacles)} obstacle(s); plant={c.plant.kind} traffic={c.traffic.kind} "
-        f"guidance={c.guidance.kind} avoidance={c.avoidance.kind} controller={c.controller.kind}"
+        f"{len(sc.obstacles)} obstacle(s); {_components_line(sc)}"
     )
     if show:
         typer.echo(sc.to_yaml())
@@ -124,40 +142,24 @@ def validate(
 
 @app.command()
 @handle_errors
+@component_options
 def compose(
     output: Annotated[Path, typer.Option("--output", "-o", help="where to write the composed YAML")],
     from_: Annotated[Optional[Path], typer.Option("--from", help="start from this scenario file")] = None,
     template: Annotated[Optional[str], typer.Option(help="start from a bundled template (see 'usvlab templates')")] = None,
     name: Annotated[Optional[str], typer.Option(help="scenario name")] = None,
     set_: SetOpt = None,
-    plant: KindOpt = None,
-    traffic: KindOpt = None,
-    guidance: KindOpt = None,
-    avoidance: KindOpt = None,
-    controller: KindOpt = None,
+    kinds: Optional[dict[str, Optional[str]]] = None,
 ) -> None:
     """Mix components into a complete scenario and write it with every default spelled out."""
-    from .config import apply_overrides, dump_scenario, read_config_file, resolve_scenario
+    from . import api
     from .templates import template_path
 
     if from_ is not None and template is not None:
         raise UsvlabError("give either --from or --template, not both")
     base = from_ if from_ is not None else template_path(template or "paper/head_on")
-    data = read_config_file(base)
-    extra = [f"name={name}"] if name else []
-    data = apply_overrides(
-        data,
-        _kind_overrides(data, plant=plant, traffic=traffic, guidance=guidance, avoidance=avoidance, controller=controller)
-        + extra
-        + list(set_ or []),
-    )
-    sc = resolve_scenario(data, source=f"{base} with overrides")
-    dump_scenario(sc, output)
-    c = sc.components
-    typer.echo(
-        f"wrote {output}: {sc.name!r} with plant={c.plant.kind} traffic={c.traffic.kind} guidance={c.guidance.kind} "
-        f"avoidance={c.avoidance.kind} controller={c.controller.kind}"
-    )
+    sc = api.compose(base, output, name=name, overrides=set_ or [], kinds=kinds)
+    typer.echo(f"wrote {output}: {sc.name!r} with {_components_line(sc)}")
 
 
 @app.command()
@@ -170,19 +172,7 @@ def templates() -> None:
         typer.echo(f"{name:28s} {path}")
 
 
-def _policies(text: str) -> list[str]:
-    out = [p.strip() for p in text.split(",") if p.strip()]
-    if not out:
-        raise UsvlabError("--avoidance needs at least one policy name")
-    from .registry import default_registry
-
-    reg = default_registry()
-    for p in out:
-        reg.info("avoidance", p)  # unknown names fail here, with suggestions
-    return out
-
-
-def _print_outcomes(outcomes, frame, out: Path) -> None:
+def _print_outcomes(outcomes: Any, frame: Any, out: Path) -> None:
     from .batch import markdown_table
 
     typer.echo(markdown_table(frame))
@@ -199,15 +189,15 @@ def compare_cmd(
     avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/compare/<name>)")] = None,
     set_: SetOpt = None,
-    jobs: JobsOpt = 0,
-    figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
+    workers: WorkersOpt = 0,
+    figures: FiguresOpt = True,
 ) -> None:
     """Run several avoidance policies on one scenario: each run's outputs, a metrics table and overlaid figures."""
-    from .batch import compare, default_jobs
+    from . import api
 
-    sc = _load(scenario, set_ or [])
+    sc = api.load(scenario, set_ or [])
     out = out or Path("runs") / "compare" / sc.name
-    outcomes, frame = compare(sc, _policies(avoidance), out, jobs=jobs or default_jobs(), figures=figures)
+    outcomes, frame = api.compare(sc, _policies(avoidance), out, workers=_workers(workers), figures=figures)
     _print_outcomes(outcomes, frame, out)
 
 
@@ -219,15 +209,15 @@ def sweep_cmd(
     avoidance: PoliciesOpt = "pvo,vo",
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/sweep/<name>)")] = None,
     set_: SetOpt = None,
-    jobs: JobsOpt = 0,
+    workers: WorkersOpt = 0,
     figures: Annotated[bool, typer.Option(help="write every run's PNG figures")] = False,
 ) -> None:
     """Parameter study: every combination of the --vary values with every policy, one table."""
-    from .batch import default_jobs, parse_vary, sweep
+    from . import api
 
-    sc = _load(scenario, set_ or [])
+    sc = api.load(scenario, set_ or [])
     out = out or Path("runs") / "sweep" / sc.name
-    outcomes, _ = sweep(sc, _policies(avoidance), parse_vary(vary), out, jobs=jobs or default_jobs(), figures=figures)
+    outcomes, _ = api.sweep(sc, _policies(avoidance), vary, out, workers=_workers(workers), figures=figures)
     typer.echo((out / "sweep.md").read_text())
     for o in outcomes:
         if not o.ok:
@@ -235,40 +225,22 @@ def sweep_cmd(
     typer.echo(f"outputs in {out}")
 
 
-PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
-READINGS = {"ned": "paper", "enu": "paper_enu"}
-
-
 @app.command()
 @handle_errors
 def paper(
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/paper"),
     avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
-    reading: Annotated[str, typer.Option(help="frame reading of the paper's tables: ned (CONVENTIONS), enu, or both")] = "both",
-    jobs: JobsOpt = 0,
-    figures: Annotated[bool, typer.Option(help="write the PNG figures")] = True,
+    reading: Annotated[
+        str, typer.Option(help="frame reading of the paper's tables: ned (x north), enu (x east), or both")
+    ] = "both",
+    workers: WorkersOpt = 0,
+    figures: FiguresOpt = True,
 ) -> None:
     """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table."""
-    import pandas as pd
+    from . import api
 
-    from .batch import compare, default_jobs, write_tables
-    from .config import load_scenario
-    from .templates import template_path
-
-    if reading not in (*READINGS, "both"):
-        raise UsvlabError(f"--reading must be one of ned, enu, both (got {reading!r})")
-    folders = list(READINGS.values()) if reading == "both" else [READINGS[reading]]
-    policies = _policies(avoidance)
-    frames, all_outcomes = [], []
-    for folder in folders:
-        for name in PAPER_ORDER:
-            sc = load_scenario(template_path(f"{folder}/{name}"))
-            outcomes, frame = compare(sc, policies, out / sc.name, jobs=jobs or default_jobs(), figures=figures)
-            frames.append(frame)
-            all_outcomes += outcomes
-    frame = pd.concat(frames, ignore_index=True)
-    write_tables(frame, out, "summary")
-    _print_outcomes(all_outcomes, frame, out)
+    outcomes, frame = api.paper(out, policies=_policies(avoidance), reading=reading, workers=_workers(workers), figures=figures)
+    _print_outcomes(outcomes, frame, out)
 
 
 @app.command()
@@ -278,26 +250,30 @@ def montecarlo(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/montecarlo/<name>)")] = None,
     runs: Annotated[Optional[int], typer.Option(help="override the number of samples")] = None,
     set_: SetOpt = None,
-    jobs: JobsOpt = 0,
+    workers: WorkersOpt = 0,
     figures: Annotated[bool, typer.Option(help="write every run's PNG figures (slow)")] = False,
 ) -> None:
     """Random encounters: every sample with every policy, rates with confidence intervals, paired comparison."""
     from rich.progress import Progress
 
-    from .batch import default_jobs
-    from .montecarlo import load_spec, run_batch
+    from . import api
 
-    sp = load_spec(spec, ([f"runs={runs}"] if runs else []) + list(set_ or []))
-    out = out or Path("runs") / "montecarlo" / sp.name
+    overrides = ([f"runs={runs}"] if runs else []) + list(set_ or [])
     with Progress(transient=True) as bar:
-        task = bar.add_task(f"{sp.name}: {sp.runs} samples x {len(sp.policies)} policies", total=sp.runs * len(sp.policies))
-        outcomes, _ = run_batch(sp, out, jobs=jobs or default_jobs(), figures=figures, relative_to=spec.parent,
-                                progress=lambda done, total: bar.update(task, completed=done))
-    typer.echo((out / "summary.md").read_text())
+        task = bar.add_task("Monte-Carlo batch", total=None)
+        outcomes, _, where = api.montecarlo(
+            spec,
+            out,
+            overrides=overrides,
+            workers=_workers(workers),
+            figures=figures,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+        )
+    typer.echo((where / "summary.md").read_text())
     failed = [o for o in outcomes if not o.ok]
     if failed:
-        typer.echo(f"warning: {len(failed)} run(s) failed; reasons in {out / 'summary.md'} and each error.txt", err=True)
-    typer.echo(f"outputs in {out}")
+        typer.echo(f"warning: {len(failed)} run(s) failed; reasons in {where / 'summary.md'} and each error.txt", err=True)
+    typer.echo(f"outputs in {where}")
 
 
 @app.command()
@@ -308,23 +284,12 @@ def bench(
 ) -> None:
     """Measure the hot paths and print the figures as JSON (see usvlab.bench)."""
     from .bench import run_benchmarks
-    from .io import atomic_write_json
+    from .storage import atomic_write_json
 
     figures = run_benchmarks(quick=quick)
-    text = json.dumps(figures, indent=2)
-    typer.echo(text)
+    typer.echo(json.dumps(figures, indent=2))
     if output is not None:
         atomic_write_json(output, figures)
-
-
-def _param_rows(cls: type) -> list[dict[str, Any]]:
-    rows = []
-    for fname, f in cls.Params.model_fields.items():
-        ann = f.annotation
-        tname = ann.__name__ if isinstance(ann, type) else str(ann).replace("typing.", "")
-        default = f.get_default(call_default_factory=True)
-        rows.append({"name": fname, "type": tname, "default": default, "description": f.description or ""})
-    return rows
 
 
 @app.command()
@@ -334,29 +299,11 @@ def plugins(
     family: Annotated[Optional[str], typer.Option(help="only this family")] = None,
 ) -> None:
     """Every registered component by family: package, version and parameters."""
+    from .reference import component_table
     from .registry import default_registry
 
     reg = default_registry()
-    families = [family] if family else list(FAMILIES)
-    for f in families:
-        if f not in FAMILIES:
-            raise UsvlabError(f"unknown family {f!r}; families: {', '.join(FAMILIES)}")
-    data = {
-        f: [
-            {
-                "name": info.name,
-                "class": f"{info.cls.__module__}.{info.cls.__qualname__}",
-                "plugin": info.plugin,
-                "package": info.package,
-                "version": info.version,
-                "doc": (info.cls.__doc__ or "").strip().splitlines()[0] if info.cls.__doc__ else "",
-                "params": _param_rows(info.cls),
-                "schema": info.params_schema,
-            }
-            for info in (reg.info(f, n) for n in reg.names(f))
-        ]
-        for f in families
-    }
+    data = component_table(reg, [family] if family else None)
     failed = [{"entry_point": x.entry_point, "package": x.package, "error": x.error} for x in reg.failed]
     if as_json:
         typer.echo(json.dumps({"components": data, "failed_plugins": failed}, indent=2, default=str))
@@ -364,7 +311,7 @@ def plugins(
     for f, comps in data.items():
         typer.echo(f"{f}:")
         for c in comps:
-            typer.echo(f"  {c['name']}  ({c['package']} {c['version']}, plugin {c['plugin']!r})  {c['doc']}")
+            typer.echo(f"  {c['kind']}  ({c['package']} {c['version']}, plugin {c['plugin']!r})  {c['doc']}")
             for p in c["params"]:
                 typer.echo(f"      {p['name']}: {p['type']} = {p['default']!r}  {p['description']}")
     for x in failed:
@@ -374,28 +321,34 @@ def plugins(
 @app.command()
 @handle_errors
 def check(
-    components: Annotated[Optional[list[str]], typer.Argument(help="FAMILY/NAME items (default: every registered component)")] = None,
+    components: Annotated[
+        Optional[list[str]], typer.Argument(help="FAMILY/KIND items (default: every registered component)")
+    ] = None,
 ) -> None:
-    """Run the conformance checks on registered components (exit code 1 if any fails)."""
-    from .conformance import check_component
+    """Run the conformance checks on registered components; exit code 1 if any fails or a plugin failed to load."""
+    from .conformance import check_component, plugin_problems
     from .registry import default_registry
 
     reg = default_registry()
     items = []
     for item in components or [f"{f}/{n}" for f in FAMILIES for n in reg.names(f)]:
         if "/" not in item:
-            raise UsvlabError(f"expected FAMILY/NAME (e.g. avoidance/pvo), got {item!r}")
-        items.append(tuple(item.split("/", 1)))
+            raise UsvlabError(f"expected FAMILY/KIND (e.g. avoidance/pvo), got {item!r}")
+        fam, kind = item.split("/", 1)
+        items.append((fam, kind))
     failed = 0
-    for family, name in items:
-        problems = check_component(reg, family, name)
-        info = reg.info(family, name)
-        typer.echo(f"{'ok  ' if not problems else 'FAIL'} {family}/{name} ({info.package} {info.version})")
+    for family, kind in items:
+        problems = check_component(reg, family, kind)
+        info = reg.info(family, kind)
+        typer.echo(f"{'ok  ' if not problems else 'FAIL'} {family}/{kind} ({info.package} {info.version})")
         for p in problems:
             typer.echo(f"       - {p}")
         failed += bool(problems)
-    if failed:
-        typer.echo(f"{failed} component(s) failed the conformance checks", err=True)
+    broken = plugin_problems(reg)
+    for line in broken:
+        typer.echo(f"FAIL {line}")
+    if failed or broken:
+        typer.echo(f"{failed} component(s) failed the conformance checks, {len(broken)} plugin(s) failed to load", err=True)
         raise typer.Exit(1)
 
 
@@ -405,4 +358,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    main()

@@ -45,7 +45,12 @@ class EncounterSectors(BaseModel):
 
 
 def classify(
-    p_a: ArrayLike, psi_a: float, v_a: ArrayLike, p_b: ArrayLike, psi_b: ArrayLike, v_b: ArrayLike,
+    p_a: ArrayLike,
+    psi_a: float,
+    v_a: ArrayLike,
+    p_b: ArrayLike,
+    psi_b: ArrayLike,
+    v_b: ArrayLike,
     sectors: EncounterSectors | None = None,
 ) -> NDArray[np.int8]:
     """Encounter type of own ship A with each target B (``p_b`` shape ``(m, 2)``); returns ``(m,)`` codes.

@@ -6,24 +6,28 @@ file is loaded, against that component's own ``Params`` model.  Errors name
 the file, the dotted field and what was expected (:class:`ConfigError`).
 
 Units: SI; positions ``[north, east]`` in m; angles in rad, clockwise from
-north (a field named ``course_deg`` takes degrees instead).
+north (a field named ``heading_deg`` takes degrees instead).
 """
 
 from __future__ import annotations
 
 import copy
 import difflib
+import itertools
 import math
 import re
 import tomllib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal, Sequence
+from typing import TYPE_CHECKING, Any, Literal
 
+import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator, model_validator
 
-from .components import FAMILIES
+from .components import VesselState
 from .errors import ConfigError, UnknownComponentError
+from .families import FAMILIES
 from .registry import Registry, default_registry
 
 Point = tuple[float, float]
@@ -47,6 +51,7 @@ _FlowListDumper.add_representer(list, _represent_list)
 
 
 def _check_finite_point(p: Point) -> Point:
+    """Refuse non-finite coordinates."""
     if not all(math.isfinite(c) for c in p):
         raise ValueError("coordinates must be finite numbers")
     return p
@@ -56,7 +61,10 @@ class VesselSpec(_Model):
     """Initial state of a vessel (the own ship or an obstacle)."""
 
     position: Point = Field(description="initial position [north, east], m")
-    course: float = Field(description="initial heading, rad clockwise from north (or give course_deg)")
+    heading: float = Field(
+        description="initial heading psi, rad clockwise from north (or give heading_deg); the vessel starts "
+        "without sway, so this is also its initial course over ground"
+    )
     speed: float = Field(ge=0.0, description="initial surge speed, m/s")
     length: float = Field(
         8.0,
@@ -68,23 +76,26 @@ class VesselSpec(_Model):
 
     @model_validator(mode="before")
     @classmethod
-    def _course_in_degrees(cls, data: Any) -> Any:
-        if isinstance(data, dict) and "course_deg" in data:
-            if "course" in data:
-                raise ValueError("give either 'course' (rad) or 'course_deg' (deg), not both")
+    def _heading_in_degrees(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "heading_deg" in data:
+            if "heading" in data:
+                raise ValueError("give either 'heading' (rad) or 'heading_deg' (deg), not both")
             data = dict(data)
-            deg = data.pop("course_deg")
+            deg = data.pop("heading_deg")
             try:
-                data["course"] = math.radians(float(deg))
+                data["heading"] = math.radians(float(deg))
             except (TypeError, ValueError):
-                raise ValueError(f"course_deg must be a number of degrees, got {deg!r}") from None
+                raise ValueError(f"heading_deg must be a number of degrees, got {deg!r}") from None
         return data
 
-    _finite_position = field_validator("position")(classmethod(lambda cls, v: _check_finite_point(v)))
-
-    @field_validator("course")
+    @field_validator("position")
     @classmethod
-    def _finite_course(cls, v: float) -> float:
+    def _finite_position(cls, v: Point) -> Point:
+        return _check_finite_point(v)
+
+    @field_validator("heading")
+    @classmethod
+    def _finite_heading(cls, v: float) -> float:
         if not math.isfinite(v):
             raise ValueError("must be a finite angle in rad")
         return v
@@ -94,22 +105,20 @@ class OwnShipSpec(VesselSpec):
     """The own ship (the USV): initial state and route."""
 
     waypoints: list[Point] = Field(min_length=2, description="route [north, east] m, at least two waypoints")
-    cruise_speed: float | None = Field(
-        None, gt=0.0, description="path-following speed u_d, m/s; defaults to the initial speed"
-    )
+    cruise_speed: float | None = Field(None, gt=0.0, description="path-following speed u_d, m/s; defaults to the initial speed")
 
     @field_validator("waypoints")
     @classmethod
     def _finite_waypoints(cls, v: list[Point]) -> list[Point]:
         for p in v:
             _check_finite_point(p)
-        for a, b in zip(v, v[1:]):
+        for a, b in itertools.pairwise(v):
             if a == b:
                 raise ValueError(f"consecutive waypoints must differ (repeated {list(a)})")
         return v
 
     @model_validator(mode="after")
-    def _fill_cruise_speed(self) -> "OwnShipSpec":
+    def _fill_cruise_speed(self) -> OwnShipSpec:
         if self.cruise_speed is None:
             if self.speed <= 0.0:
                 raise ValueError("cruise_speed must be given when the initial speed is 0")
@@ -141,37 +150,45 @@ class ComponentSpec(_Model):
     params: dict[str, Any] = Field(default_factory=dict, description="validated against the component's Params")
 
 
-DEFAULT_KINDS: dict[str, str] = {
-    "plant": "fossen3dof",
-    "traffic": "constant_velocity",
-    "guidance": "los",
-    "avoidance": "none",
-    "controller": "pd",
-}
+class _ComponentsBase(_Model):
+    """One component per family (the fields are made from :data:`usvlab.families.FAMILIES`)."""
 
+    if TYPE_CHECKING:  # the fields are generated; attribute access gives a ComponentSpec
 
-def _default(family: str):
-    return Field(default_factory=lambda: ComponentSpec(kind=DEFAULT_KINDS[family]))
+        def __getattr__(self, family: str) -> ComponentSpec: ...
 
-
-class ComponentsSpec(_Model):
-    """One component per family; a family left out (or given without ``kind``) takes its default."""
-
-    plant: ComponentSpec = _default("plant")
-    traffic: ComponentSpec = _default("traffic")
-    guidance: ComponentSpec = _default("guidance")
-    avoidance: ComponentSpec = _default("avoidance")
-    controller: ComponentSpec = _default("controller")
+    def get(self, family: str) -> ComponentSpec:
+        """The choice for ``family``."""
+        spec: ComponentSpec = getattr(self, family)
+        return spec
 
     @model_validator(mode="before")
     @classmethod
     def _default_kinds(cls, data: Any) -> Any:
         if isinstance(data, dict):
             data = {
-                k: ({"kind": DEFAULT_KINDS[k], **v} if k in DEFAULT_KINDS and isinstance(v, dict) and "kind" not in v else v)
+                k: ({"kind": FAMILIES[k].default, **v} if k in FAMILIES and isinstance(v, dict) and "kind" not in v else v)
                 for k, v in data.items()
             }
         return data
+
+
+def _default_choice(family: str) -> Any:
+    return Field(
+        default_factory=lambda: ComponentSpec(kind=FAMILIES[family].default),
+        description=f"{FAMILIES[family].description} (default {FAMILIES[family].default!r})",
+    )
+
+
+if TYPE_CHECKING:
+    ComponentsSpec = _ComponentsBase
+else:
+    ComponentsSpec = create_model(
+        "ComponentsSpec",
+        __base__=_ComponentsBase,
+        __doc__="One component per family; a family left out (or given without ``kind``) takes its default.",
+        **{name: (ComponentSpec, _default_choice(name)) for name in FAMILIES},
+    )
 
 
 class EngineSpec(_Model):
@@ -183,6 +200,11 @@ class EngineSpec(_Model):
     stop_at_goal: bool = Field(True, description="end the run when the guidance reports the last waypoint reached")
     max_speed: float = Field(100.0, gt=0.0, description="|u|, |v| above this (m/s) is treated as divergence")
     max_yaw_rate: float = Field(10.0, gt=0.0, description="|r| above this (rad/s) is treated as divergence")
+    compiled_rollout: bool = Field(
+        True,
+        description="hand avoidance policies the compiled closed-loop rollout a plugin offers for this plant, "
+        "controller and integrator; false: the vectorised reference rollout through the batch interfaces",
+    )
 
 
 class EvaluationSpec(_Model):
@@ -220,7 +242,7 @@ class Scenario(_Model):
     evaluation: EvaluationSpec = Field(default_factory=EvaluationSpec)
 
     @model_validator(mode="after")
-    def _consistent(self) -> "Scenario":
+    def _consistent(self) -> Scenario:
         if self.duration < self.dt:
             raise ValueError(f"duration ({self.duration} s) must be at least one sampling period dt ({self.dt} s)")
         names = [o.name for o in self.obstacles]
@@ -237,6 +259,67 @@ class Scenario(_Model):
     def to_yaml(self) -> str:
         """The fully resolved config as YAML (every default explicit)."""
         return yaml.dump(self.model_dump(mode="json"), Dumper=_FlowListDumper, sort_keys=False, allow_unicode=True)
+
+    def component(self, family: str) -> ComponentSpec:
+        """The component chosen for ``family``."""
+        return self.components.get(family)
+
+    def with_component(
+        self, family: str, kind: str, params: Mapping[str, Any] | None = None, *, registry: Registry | None = None
+    ) -> Scenario:
+        """A copy with the ``family`` component replaced, validated against ``registry``.
+
+        Parameters
+        ----------
+        family, kind
+            Which component to use.
+        params
+            Its parameters; ``None`` keeps the present ones if ``kind`` is already the
+            scenario's choice, and takes the component's defaults otherwise.
+        """
+        data = switch_component(self.model_dump(mode="json"), family, kind, params)
+        return resolve_scenario(data, source=f"{self.name} with {family} {kind!r}", registry=registry)
+
+    def with_changes(self, changes: Mapping[str, Any], *, registry: Registry | None = None) -> Scenario:
+        """A copy with top-level fields replaced (e.g. ``{"name": ..., "obstacles": [...]}``), validated."""
+        data = {**self.model_dump(mode="json"), **changes}
+        return resolve_scenario(data, source=f"{self.name} with {', '.join(changes)} changed", registry=registry)
+
+    def obstacle_states(self) -> list[VesselState]:
+        """The obstacles' initial states as the traffic model receives them."""
+        return [
+            VesselState(
+                name=o.name,
+                position=np.array(o.position, dtype=float),
+                heading=float(o.heading),
+                speed=float(o.speed),
+                length=float(o.length),
+                waypoints=None if o.waypoints is None else np.asarray(o.waypoints, dtype=float),
+            )
+            for o in self.obstacles
+        ]
+
+
+def switch_component(data: Mapping[str, Any], family: str, kind: str, params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """A copy of a scenario mapping with component ``family`` set to ``kind``.
+
+    ``params`` ``None`` keeps the mapping's parameters when ``kind`` is already its choice and
+    starts from the component's defaults otherwise.
+    """
+    if family not in FAMILIES:
+        close = difflib.get_close_matches(family, list(FAMILIES))
+        raise UnknownComponentError("component family", family, list(FAMILIES), close)
+    out = copy.deepcopy(dict(data))
+    comps = out.get("components")
+    if not isinstance(comps, dict):
+        comps = out["components"] = {}
+    current = comps.get(family)
+    if not isinstance(current, dict):
+        current = {}
+    if params is None:
+        params = (current.get("params") or {}) if current.get("kind", FAMILIES[family].default) == kind else {}
+    comps[family] = {"kind": kind, "params": dict(params)}
+    return out
 
 
 # --------------------------------------------------------------------------- errors
@@ -342,7 +425,9 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str], source: str 
                 node[part] = [] if nxt.isdigit() else {}
             node = node[part]
             if not isinstance(node, (dict, list)):
-                raise ConfigError(source, [(".".join(parts[: i + 1]), f"is a {type(node).__name__}, cannot set {nxt!r} inside it")])
+                raise ConfigError(
+                    source, [(".".join(parts[: i + 1]), f"is a {type(node).__name__}, cannot set {nxt!r} inside it")]
+                )
         last = parts[-1]
         if isinstance(node, list):
             node[_index(node, last, source, parts)] = value
@@ -365,14 +450,15 @@ def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: 
     ConfigError
         Naming ``source``, each offending field and what was expected.
     """
-    registry = registry or default_registry()
+    if registry is None:
+        registry = default_registry()
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(source, validation_problems(exc, Scenario)) from None
     problems: list[tuple[str, str]] = []
     for family in FAMILIES:
-        spec: ComponentSpec = getattr(scenario.components, family)
+        spec = scenario.component(family)
         try:
             cls = registry.get(family, spec.kind)
         except UnknownComponentError as exc:
@@ -395,7 +481,9 @@ def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: 
     return scenario
 
 
-def _resolve_component(raw: Any, family: str, where: tuple, registry: Registry) -> tuple[dict | None, list[tuple[str, str]]]:
+def _resolve_component(
+    raw: Any, family: str, where: tuple[Any, ...], registry: Registry
+) -> tuple[dict[str, Any] | None, list[tuple[str, str]]]:
     """Validate a nested ``{kind, params}`` against the registry; returns it with params resolved."""
     try:
         spec = ComponentSpec.model_validate(raw)
@@ -420,6 +508,6 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = (), *, registry: 
 
 def dump_scenario(scenario: Scenario, path: str | Path) -> Path:
     """Write the resolved scenario as YAML, atomically."""
-    from .io import atomic_write_text
+    from .storage import atomic_write_text
 
     return atomic_write_text(Path(path), scenario.to_yaml())

@@ -1,32 +1,47 @@
 """Conformance checks every component must pass (``usvlab check``).
 
-:func:`check_component` instantiates a registered component with its default
-parameters and checks its family's contract (shapes of the batch interfaces,
-batch and single-row evaluation agreeing, finite outputs, valid modes), that
-every parameter is documented, and that a short closed-loop run with the
-component swapped into a reference scenario is deterministic.  It returns
-the problems found (none means the component conforms).
+:func:`check_component` instantiates a registered component with its default parameters and
+runs its family's check (named in :mod:`usvlab.families`): shapes of the batch interfaces,
+batch and single-row evaluation agreeing, finite outputs, declared modes; then that every
+parameter is documented, and that a short closed-loop run with the component swapped into a
+reference scenario is deterministic.  It returns the problems found (none means the component
+conforms).  :func:`plugin_problems` lists the plugins that could not be loaded at all.
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from .components import GuidanceCommand, Obstacles, TrafficContext
-from .config import ObstacleSpec, resolve_scenario
+from .components import (
+    AvoidancePolicy,
+    Component,
+    Controller,
+    GuidanceCommand,
+    GuidanceLaw,
+    Obstacles,
+    PlantModel,
+    TrafficContext,
+    TrafficModel,
+    VesselState,
+)
+from .config import resolve_scenario
+from .families import FAMILIES
 from .registry import Registry
 
 REFERENCE_SCENARIO: dict[str, Any] = {
     "name": "conformance",
     "duration": 20.0,
-    "own_ship": {"position": [0.0, 0.0], "course": 0.1, "speed": 3.0, "waypoints": [[0.0, 0.0], [150.0, 20.0], [300.0, 0.0]]},
+    "own_ship": {"position": [0.0, 0.0], "heading": 0.1, "speed": 3.0, "waypoints": [[0.0, 0.0], [150.0, 20.0], [300.0, 0.0]]},
     "obstacles": [
-        {"name": "A", "position": [120.0, 10.0], "course": 3.1, "speed": 2.0},
-        {"name": "B", "position": [60.0, 60.0], "course": -1.8, "speed": 1.5},
+        {"name": "A", "position": [120.0, 10.0], "heading": 3.1, "speed": 2.0},
+        {"name": "B", "position": [60.0, 60.0], "heading": -1.8, "speed": 1.5},
     ],
 }
+
+Problems = list[str]
 
 
 def _states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -40,7 +55,10 @@ def _batch_agrees(fn: Callable[[slice], np.ndarray], n: int) -> bool:
     return all(np.allclose(fn(slice(i, i + 1))[0], full[i], rtol=1e-10, atol=1e-10) for i in range(n))
 
 
-def _check_plant(obj, rng, problems):
+def check_plant(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A plant: ``M`` symmetric positive definite, ``nu_dot``/``eta_dot`` of shape ``(n, 3)``, batch = rows."""
+    assert isinstance(obj, PlantModel)
+    problems: Problems = []
     M = np.asarray(obj.mass_matrix())
     if M.shape != (3, 3):
         problems.append(f"mass_matrix() has shape {M.shape}, expected (3, 3)")
@@ -55,80 +73,124 @@ def _check_plant(obj, rng, problems):
         problems.append("nu_dot: batch and single-row evaluation disagree")
     if np.shape(obj.eta_dot(eta, nu)) != (8, 3):
         problems.append("eta_dot does not return (n, 3)")
+    return problems
 
 
-def _check_traffic(obj, rng, problems, registry):
-    specs = [ObstacleSpec.model_validate(o) for o in REFERENCE_SCENARIO["obstacles"]]
-    obj.bind(TrafficContext(registry, 0.1, "semi_implicit_euler"))
-    obj.reset(specs, rng)
+def check_traffic(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A traffic model: ``observe`` gives the vessels it was reset with, finite after ``advance``."""
+    assert isinstance(obj, TrafficModel)
+    from .vessel import Limits, build_vessel
+
+    def make_vessel(state: VesselState, route: np.ndarray, speed: float, components: Any, seed: int) -> Any:
+        return build_vessel(
+            registry,
+            state,
+            route=route,
+            speed=speed,
+            components=components,
+            integrator="semi_implicit_euler",
+            dt=0.1,
+            limits=Limits(),
+            seed=seed,
+        )
+
+    problems: Problems = []
+    states = resolve_scenario(REFERENCE_SCENARIO, registry=registry).obstacle_states()
+    obj.bind(TrafficContext(0.1, 8.0, make_vessel))
+    obj.reset(states, rng)
     o = obj.observe(0.0)
     if not isinstance(o, Obstacles):
-        problems.append(f"observe() returned {type(o).__name__}, expected usvlab.Obstacles")
-        return
+        return [f"observe() returned {type(o).__name__}, expected usvlab.Obstacles"]
     if o.names != ("A", "B") or o.position.shape != (2, 2) or o.velocity.shape != (2, 2) or o.length.shape != (2,):
         problems.append("observe(0) shapes or names do not match the two obstacles given")
-    elif not np.allclose(o.position, [s.position for s in specs]):
+    elif not np.allclose(o.position, [s.position for s in states]):
         problems.append("observe(0) positions differ from the initial positions")
     obj.advance(0.0, 0.1, np.array([0.0, 0.0, 0.1]), np.array([3.0, 0.0, 0.0]))
     later = obj.observe(0.1)
     if not (np.all(np.isfinite(later.position)) and np.all(np.isfinite(later.velocity))):
         problems.append("observe(0.1) after advance() is not finite")
+    return problems
 
 
-def _check_guidance(obj, rng, problems):
+def check_guidance(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A guidance law: ``guide`` fields of shape ``(n,)``, finite, batch = rows; typed properties."""
+    assert isinstance(obj, GuidanceLaw)
     obj.reset(np.asarray(REFERENCE_SCENARIO["own_ship"]["waypoints"], dtype=float), 3.0)
     eta, nu = _states(rng, 6)
     obj.update(0.0, eta[0], nu[0], 0.1)
     cmd = obj.guide(0.0, eta, nu)
     if not isinstance(cmd, GuidanceCommand):
-        problems.append(f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand")
-        return
-    for field in ("speed", "course", "yaw_rate", "cross_track_error"):
+        return [f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand"]
+    for field in ("speed", "heading", "yaw_rate", "cross_track_error"):
         v = np.asarray(getattr(cmd, field))
         if v.shape != (6,) or not np.all(np.isfinite(v)):
-            problems.append(f"guide().{field} has shape {v.shape} or non-finite values, expected finite (6,)")
-            return
-    if not _batch_agrees(lambda s: np.column_stack([obj.guide(0.0, eta[s], nu[s]).course, obj.guide(0.0, eta[s], nu[s]).speed]), 6):
+            return [f"guide().{field} has shape {v.shape} or non-finite values, expected finite (6,)"]
+    problems: Problems = []
+
+    def rows(s: slice) -> np.ndarray:
+        c = obj.guide(0.0, eta[s], nu[s])
+        return np.column_stack([c.heading, c.speed])
+
+    if not _batch_agrees(rows, 6):
         problems.append("guide: batch and single-row evaluation disagree")
     if not isinstance(obj.finished, (bool, np.bool_)) or not isinstance(obj.active_leg, (int, np.integer)):
         problems.append("finished must be a bool and active_leg an int")
+    return problems
 
 
-def _check_controller(obj, rng, problems, registry):
-    obj.bind(registry.make("plant", "fossen3dof"))
+def check_controller(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A controller: ``control`` of shape ``(n, 3)``, finite, pure and vectorised."""
+    assert isinstance(obj, Controller)
+    obj.bind(registry.build(PlantModel, FAMILIES["plant"].default))
     eta, nu = _states(rng, 6)
     u, psi, r = rng.uniform(0, 6, 6), rng.uniform(-3, 3, 6), np.zeros(6)
     tau = obj.control(eta, nu, u, psi, r)
     if np.shape(tau) != (6, 3) or not np.all(np.isfinite(tau)):
-        problems.append(f"control() returned shape {np.shape(tau)} or non-finite values, expected finite (6, 3)")
-    elif not _batch_agrees(lambda s: obj.control(eta[s], nu[s], u[s], psi[s], r[s]), 6):
-        problems.append("control: batch and single-row evaluation disagree (must be pure and vectorised)")
+        return [f"control() returned shape {np.shape(tau)} or non-finite values, expected finite (6, 3)"]
+    if not _batch_agrees(lambda s: obj.control(eta[s], nu[s], u[s], psi[s], r[s]), 6):
+        return ["control: batch and single-row evaluation disagree (must be pure and vectorised)"]
+    return []
 
 
-def _check_avoidance(rng, problems, registry, name):
-    from .engine import bound_policy
+def check_avoidance(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A policy: declared passive modes, the command passed through without obstacles, determinism."""
+    assert isinstance(obj, AvoidancePolicy)
+    from .vessel import bound_policy
 
-    pol = bound_policy(registry, name)
+    cls = type(obj)
+    problems: Problems = []
+    passive = set(cls.passive_modes)
+    if not passive:
+        problems.append("passive_modes is empty: declare which modes mean 'following the path'")
+    elif not passive <= set(cls.modes):
+        problems.append(
+            f"passive_modes {sorted(passive)} are not all in modes {cls.modes}: declare which of its "
+            "modes mean 'following the path' (class attribute passive_modes)"
+        )
+    pol = bound_policy(registry, cls.kind)
     eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
     cmd = GuidanceCommand(np.array([4.0]), np.array([0.2]), np.zeros(1), np.zeros(1))
     d = pol.decide(0.0, eta, nu, Obstacles.empty(), cmd)
-    if d.mode not in pol.modes:
-        problems.append(f"mode {d.mode!r} not in {pol.modes}")
-    if (d.speed, d.course) != (4.0, 0.2):
+    if d.mode not in cls.modes:
+        problems.append(f"mode {d.mode!r} not in {cls.modes}")
+    elif d.mode not in passive:
+        problems.append(f"with no obstacle the mode must be passive, got {d.mode!r}")
+    if (d.speed, d.heading) != (4.0, 0.2):
         problems.append("with no obstacle the guidance's (u_d, psi_d) must pass through")
     obs = Obstacles(("A",), np.array([[150.0, 0.0]]), np.array([[-3.0, 0.0]]), np.array([8.0]))
     a = pol.decide(0.0, eta, nu, obs, cmd)
-    b = bound_policy(registry, name).decide(0.0, eta, nu, obs, cmd)
-    if not (np.isfinite(a.speed) and np.isfinite(a.course)) or a.mode not in pol.modes:
+    b = bound_policy(registry, cls.kind).decide(0.0, eta, nu, obs, cmd)
+    if not (np.isfinite(a.speed) and np.isfinite(a.heading)) or a.mode not in cls.modes:
         problems.append("decision with a head-on obstacle is not finite or has an unknown mode")
-    if (a.speed, a.course, a.mode) != (b.speed, b.course, b.mode):
+    if (a.speed, a.heading, a.mode) != (b.speed, b.heading, b.mode):
         problems.append("two fresh instances decide differently on the same input")
+    return problems
 
 
-def check_component(registry: Registry, family: str, name: str) -> list[str]:
-    """Problems of component ``name`` of ``family``; an empty list means it conforms."""
-    info = registry.info(family, name)
-    problems: list[str] = []
+def check_component(registry: Registry, family: str, kind: str) -> Problems:
+    """Problems of component ``kind`` of ``family``; an empty list means it conforms."""
+    info = registry.info(family, kind)
+    problems: Problems = []
     for fname, f in info.cls.Params.model_fields.items():
         if not f.description:
             problems.append(f"parameter {fname!r} has no description (units and meaning)")
@@ -136,30 +198,21 @@ def check_component(registry: Registry, family: str, name: str) -> list[str]:
         obj = info.cls()
     except Exception as exc:
         return problems + [f"cannot be built with its default parameters: {type(exc).__name__}: {exc}"]
-    rng = np.random.default_rng(0)
+    check: Callable[[Component, np.random.Generator, Registry], Problems] = globals()[FAMILIES[family].check]
     try:
-        if family == "plant":
-            _check_plant(obj, rng, problems)
-        elif family == "traffic":
-            _check_traffic(obj, rng, problems, registry)
-        elif family == "guidance":
-            _check_guidance(obj, rng, problems)
-        elif family == "controller":
-            _check_controller(obj, rng, problems, registry)
-        elif family == "avoidance":
-            _check_avoidance(rng, problems, registry, name)
+        problems += check(obj, np.random.default_rng(0), registry)
     except Exception as exc:
         problems.append(f"interface call failed: {type(exc).__name__}: {exc}")
-    problems += _check_closed_loop(registry, family, name)
+    problems += _check_closed_loop(registry, family, kind)
     return problems
 
 
-def _check_closed_loop(registry: Registry, family: str, name: str) -> list[str]:
+def _check_closed_loop(registry: Registry, family: str, kind: str) -> Problems:
     from .api import run
 
-    data = {**REFERENCE_SCENARIO, "components": {family: {"kind": name}}}
+    data = {**REFERENCE_SCENARIO, "components": {family: {"kind": kind}}}
     try:
-        sc = resolve_scenario(data, source=f"conformance scenario with {family} {name!r}", registry=registry)
+        sc = resolve_scenario(data, source=f"conformance scenario with {family} {kind!r}", registry=registry)
         a = run(sc, registry=registry).trajectory
         b = run(sc, registry=registry).trajectory
     except Exception as exc:
@@ -169,6 +222,11 @@ def _check_closed_loop(registry: Registry, family: str, name: str) -> list[str]:
     return []
 
 
-def check_all(registry: Registry) -> dict[tuple[str, str], list[str]]:
+def check_all(registry: Registry) -> dict[tuple[str, str], Problems]:
     """:func:`check_component` for every registered component."""
     return {(f, n): check_component(registry, f, n) for f in registry.components for n in registry.names(f)}
+
+
+def plugin_problems(registry: Registry) -> Problems:
+    """One line per plugin that could not be loaded (package and reason)."""
+    return [f"plugin {p.entry_point!r} from package {p.package!r} failed to load: {p.error}" for p in registry.failed]

@@ -37,9 +37,7 @@ class UnknownComponentError(UsvlabError):
     def __init__(self, family: str, name: str, known: list[str], suggestions: list[str]):
         self.family, self.name, self.known, self.suggestions = family, name, known, suggestions
         hint = f" Did you mean {' or '.join(repr(s) for s in suggestions)}?" if suggestions else ""
-        super().__init__(
-            f"unknown {family} component {name!r}.{hint} Registered: {', '.join(sorted(known)) or 'none'}."
-        )
+        super().__init__(f"unknown {family} component {name!r}.{hint} Registered: {', '.join(sorted(known)) or 'none'}.")
 
 
 class SimulationError(UsvlabError):

@@ -1,28 +1,30 @@
 """The extension points of usvlab: every pluggy hook a plugin may implement.
 
-A plugin is any module or object with functions decorated by
-:data:`usvlab.hookimpl`.  Built-in components and third-party packages are
-loaded the same way, from the entry-point group ``usvlab``.  Hooks are always
-called with keyword arguments; an implementation may accept fewer arguments
-than the specification.  An implementation whose name matches no
-specification here is refused when the plugin manager is built.
+A plugin is any module or object with functions decorated by :data:`usvlab.hookimpl`.  Built-in
+components and third-party packages are loaded the same way, from the entry-point group
+``usvlab``.  Hooks are always called with keyword arguments; an implementation may accept
+fewer arguments than the specification.  A plugin implementing a hook whose name matches no
+specification here is reported and skipped when a registry is built.
 
-Each ``usvlab_register_*`` hook receives ``register``, a callable taking one
-component class; call it once per component the plugin provides::
+Each ``usvlab_register_*`` hook receives ``register``, a callable taking one component class;
+call it once per component the plugin provides::
 
     @usvlab.hookimpl
     def usvlab_register_guidance(register):
         register(IntegralLOS)
+
+Which family each registration hook belongs to is declared once, in :mod:`usvlab.families`.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .components import AvoidancePolicy, Controller, GuidanceLaw, PlantModel, TrafficModel
+    from .components import AvoidancePolicy, ClosedLoopRollout, Controller, GuidanceLaw, PlantModel, TrafficModel
 
 PROJECT = "usvlab"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -30,7 +32,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT)
 
 
 @hookspec
-def usvlab_register_plants(register: "Callable[[type[PlantModel]], None]") -> None:
+def usvlab_register_plants(register: Callable[[type[PlantModel]], None]) -> None:
     """Register plant models (vessel dynamics), subclasses of :class:`usvlab.PlantModel`.
 
     Called once when a registry is built.
@@ -38,7 +40,7 @@ def usvlab_register_plants(register: "Callable[[type[PlantModel]], None]") -> No
 
 
 @hookspec
-def usvlab_register_traffic(register: "Callable[[type[TrafficModel]], None]") -> None:
+def usvlab_register_traffic(register: Callable[[type[TrafficModel]], None]) -> None:
     """Register traffic models (obstacle motion), subclasses of :class:`usvlab.TrafficModel`.
 
     Called once when a registry is built.
@@ -46,7 +48,7 @@ def usvlab_register_traffic(register: "Callable[[type[TrafficModel]], None]") ->
 
 
 @hookspec
-def usvlab_register_guidance(register: "Callable[[type[GuidanceLaw]], None]") -> None:
+def usvlab_register_guidance(register: Callable[[type[GuidanceLaw]], None]) -> None:
     """Register guidance laws (path following), subclasses of :class:`usvlab.GuidanceLaw`.
 
     Called once when a registry is built.
@@ -54,7 +56,7 @@ def usvlab_register_guidance(register: "Callable[[type[GuidanceLaw]], None]") ->
 
 
 @hookspec
-def usvlab_register_avoidance(register: "Callable[[type[AvoidancePolicy]], None]") -> None:
+def usvlab_register_avoidance(register: Callable[[type[AvoidancePolicy]], None]) -> None:
     """Register collision-avoidance policies, subclasses of :class:`usvlab.AvoidancePolicy`.
 
     Called once when a registry is built.
@@ -62,7 +64,7 @@ def usvlab_register_avoidance(register: "Callable[[type[AvoidancePolicy]], None]
 
 
 @hookspec
-def usvlab_register_controllers(register: "Callable[[type[Controller]], None]") -> None:
+def usvlab_register_controllers(register: Callable[[type[Controller]], None]) -> None:
     """Register motion controllers, subclasses of :class:`usvlab.Controller`.
 
     Called once when a registry is built.
@@ -70,15 +72,13 @@ def usvlab_register_controllers(register: "Callable[[type[Controller]], None]") 
 
 
 @hookspec(firstresult=True)
-def usvlab_closed_loop_rollout(plant: "PlantModel", controller: "Controller", integrator: str) -> Any:
-    """Offer a compiled closed-loop rollout for this plant/controller pair.
+def usvlab_closed_loop_rollout(plant: PlantModel, controller: Controller, integrator: str) -> ClosedLoopRollout | None:
+    """Offer a compiled closed-loop rollout for this plant/controller/integrator combination.
 
-    Called when a run starts, before the avoidance policy is reset, with the
-    bound controller and the name of the engine's integrator.  Return
-    ``None`` if the combination is not supported; otherwise a callable with
-    the interface of :class:`usvlab.rollout.ClosedLoopRollout` that gives
-    the same result as :func:`usvlab.rollout.reference_rollout`.  Stops at the first
-    non-``None`` result.  Policies fall back to the vectorised reference
-    rollout through the plant and controller batch interfaces when no plugin
-    answers.
+    Called when a run starts, before the avoidance policy is reset, with the bound controller
+    and the name of the engine's integrator.  Return ``None`` if the combination is not
+    supported; otherwise a :class:`usvlab.ClosedLoopRollout` that gives the same result as
+    :class:`usvlab.rollout.ReferenceRollout`.  Stops at the first non-``None`` result.  Without
+    an answer (or with ``engine.compiled_rollout: false``) the policy's context carries the
+    vectorised reference rollout through the plant and controller batch interfaces.
     """

@@ -6,7 +6,7 @@ on arrays of shape ``(n, 3)``, with ``tau`` held over the step (zero-order hold)
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from .components import Array, PlantModel
 

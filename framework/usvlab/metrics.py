@@ -18,9 +18,9 @@ Definitions (all in SI units, angles in rad unless the name says otherwise):
 ``path_length``
     Distance sailed (m).
 ``course_alterations``
-    Number of distinct commanded course changes while avoiding (in any mode
-    other than ``path_following``), the change at the onset of avoidance
-    included.  A step *changes* the command when ``|wrap(psi_d[k] -
+    Number of distinct commanded course changes while avoiding (in a mode the
+    policy does not declare passive: the trajectory's ``avoiding`` column), the
+    change at the onset of avoidance included.  A step *changes* the command when ``|wrap(psi_d[k] -
     psi_d[k-1])|`` exceeds ``evaluation.alteration_tolerance_deg``;
     consecutive changing steps turning the same way form one alteration (a
     continuous sweep, as a circle-following law produces, is one alteration;
@@ -55,8 +55,6 @@ from pydantic import BaseModel, ConfigDict
 from .config import Scenario
 from .engine import obstacle_column
 from .kinematics import wrap_angle
-
-PATH_FOLLOWING = "path_following"
 
 
 class Metrics(BaseModel):
@@ -137,7 +135,7 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
     xy = df[["x", "y"]].to_numpy()
     path_length = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
 
-    avoiding = (df["mode"].astype(str) != PATH_FOLLOWING).to_numpy()
+    avoiding = df["avoiding"].to_numpy(dtype=bool)
     sizes = course_alterations(df["psi_d"].to_numpy(), avoiding, math.radians(ev.alteration_tolerance_deg))
     small = sizes < math.radians(ev.small_alteration_deg)
     tv = float(np.sum(np.abs(wrap_angle(np.diff(df["psi"].to_numpy()))))) if len(df) > 1 else 0.0
@@ -168,7 +166,7 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
         max_cross_track_error=float(xte.max()),
         final_cross_track_error=float(xte[-1]),
         path_length=path_length,
-        course_alterations=int(len(sizes)),
+        course_alterations=len(sizes),
         small_alterations=int(small.sum()),
         course_total_variation=tv,
         avoidance_onset_time=onset,

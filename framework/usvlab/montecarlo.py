@@ -17,19 +17,21 @@ crossing from a course relative to the path drawn uniformly from
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .batch import Outcome, execute, one_line, policy_switch
+from .batch import Job, Outcome, execute, one_line, variant
 from .colregs import Encounter, classify
 from .config import Scenario, apply_overrides, load_scenario, read_config_file
-from .errors import ConfigError
-from .io import atomic_path, atomic_write_text
+from .errors import ConfigError, UsvlabError
 from .kinematics import course_velocity, wrap_angle
+from .registry import Registry
+from .storage import atomic_path, atomic_write_text
 
 Range = tuple[float, float]
 
@@ -56,7 +58,7 @@ class ObstacleDistribution(_Model):
     min_start_distance: float = Field(60.0, gt=0, description="reject samples starting closer than this to the own ship, m")
 
     @model_validator(mode="after")
-    def _ranges(self):
+    def _ranges(self) -> ObstacleDistribution:
         if self.count[0] < 1 or self.count[0] > self.count[1]:
             raise ValueError("count must be an increasing range of at least 1")
         for name in ("speed", "time_to_encounter", "course_relative_deg"):
@@ -91,7 +93,8 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> MonteCarloSpec
         raise ConfigError(str(path), validation_problems(exc, MonteCarloSpec)) from None
 
 
-def base_scenario(spec: MonteCarloSpec, relative_to: Path | None = None) -> Scenario:
+def base_scenario(spec: MonteCarloSpec, relative_to: Path | None = None, *, registry: Registry | None = None) -> Scenario:
+    """The scenario the samples start from: a template name or a file (relative to ``relative_to``)."""
     from .templates import list_templates
 
     templates = list_templates()
@@ -101,7 +104,7 @@ def base_scenario(spec: MonteCarloSpec, relative_to: Path | None = None) -> Scen
         path = Path(spec.base)
         if not path.is_absolute() and relative_to is not None and not path.exists():
             path = relative_to / path
-    return load_scenario(path, spec.overrides)
+    return load_scenario(path, spec.overrides, registry=registry)
 
 
 def sample_obstacles(spec: MonteCarloSpec, base: Scenario, i: int) -> list[dict[str, Any]]:
@@ -112,8 +115,8 @@ def sample_obstacles(spec: MonteCarloSpec, base: Scenario, i: int) -> list[dict[
     p0 = np.asarray(own.position, dtype=float)
     wp = np.asarray(own.waypoints, dtype=float)
     leg = wp[1] - wp[0]
-    path_course = math.atan2(leg[1], leg[0])
-    v_own = course_velocity(own.cruise_speed, path_course)
+    path_course = math.atan2(float(leg[1]), float(leg[0]))
+    v_own = course_velocity(own.cruise_speed or own.speed, path_course)
     out: list[dict[str, Any]] = []
     n = int(rng.integers(d.count[0], d.count[1] + 1))
     for j in range(n):
@@ -130,49 +133,64 @@ def sample_obstacles(spec: MonteCarloSpec, base: Scenario, i: int) -> list[dict[
                 break
         else:  # pragma: no cover - only with contradictory distributions
             raise ConfigError(spec.name, [("obstacles", "could not place an obstacle: widen the ranges")])
-        out.append({"name": f"OB{j + 1}", "position": [float(start[0]), float(start[1])], "course": float(course),
-                    "speed": float(speed), "length": d.length})
+        out.append(
+            {
+                "name": f"OB{j + 1}",
+                "position": [float(start[0]), float(start[1])],
+                "heading": float(course),
+                "speed": float(speed),
+                "length": d.length,
+            }
+        )
     return out
 
 
-def make_samples(spec: MonteCarloSpec, base: Scenario) -> list[dict[str, Any]]:
-    """Every sample as a scenario mapping (the base with its obstacles replaced)."""
-    data = base.model_dump(mode="json")
-    samples = []
-    for i in range(spec.runs):
-        s = dict(data)
-        s["name"] = f"{spec.name}_{i:04d}"
-        s["obstacles"] = sample_obstacles(spec, base, i)
-        s["seed"] = i
-        samples.append(s)
-    return samples
+def make_samples(spec: MonteCarloSpec, base: Scenario, registry: Registry | None = None) -> list[Scenario]:
+    """Every sample as a scenario (the base with its obstacles, name and seed replaced)."""
+    return [
+        base.with_changes(
+            {"name": f"{spec.name}_{i:04d}", "obstacles": sample_obstacles(spec, base, i), "seed": i}, registry=registry
+        )
+        for i in range(spec.runs)
+    ]
 
 
-def encounter_label(sample: dict[str, Any]) -> str:
+def encounter_label(sample: Scenario) -> str:
     """The initial encounter of the own ship with each obstacle, e.g. ``head_on+crossing_give_way``."""
-    own = sample["own_ship"]
-    va = course_velocity(own["speed"], own["course"])
-    obs = sample["obstacles"]
-    pos = np.array([o["position"] for o in obs])
-    crs = np.array([o["course"] for o in obs])
-    vel = course_velocity([o["speed"] for o in obs], crs)
-    codes = classify(np.array(own["position"]), own["course"], va, pos, crs, vel)
+    own = sample.own_ship
+    va = course_velocity(own.speed, own.heading)
+    obs = sample.obstacles
+    pos = np.array([o.position for o in obs])
+    crs = np.array([o.heading for o in obs])
+    vel = course_velocity([o.speed for o in obs], crs)
+    codes = classify(np.array(own.position), own.heading, va, pos, crs, vel)
     return "+".join(sorted(Encounter(int(c)).label for c in codes))
 
 
-def run_batch(spec: MonteCarloSpec, out_dir: Path, *, jobs: int = 1, figures: bool = False,
-              relative_to: Path | None = None, progress=None) -> tuple[list[Outcome], pd.DataFrame]:
+def run_batch(
+    spec: MonteCarloSpec,
+    out_dir: Path,
+    *,
+    registry: Registry,
+    workers: int = 1,
+    figures: bool = False,
+    relative_to: Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[list[Outcome], pd.DataFrame]:
     """Run every sample with every policy; write ``runs.csv``, ``summary.csv``, ``summary.md`` and a figure."""
     out_dir = Path(out_dir)
-    base = base_scenario(spec, relative_to)
-    samples = make_samples(spec, base)
-    tasks = []
+    base = base_scenario(spec, relative_to, registry=registry)
+    samples = make_samples(spec, base, registry)
+    jobs = []
     for s in samples:
         for pol in spec.policies:
-            ov = policy_switch(base.components.avoidance.kind, pol)
-            tasks.append((s["name"], pol, apply_overrides(s, ov), out_dir / "runs" / s["name"] / pol))
-    outcomes = execute(tasks, jobs, figures, progress)
-    labels = {s["name"]: encounter_label(s) for s in samples}
+            where = out_dir / "runs" / s.name / pol
+            try:
+                jobs.append(Job(s.name, pol, where, scenario=variant(s, registry, avoidance=pol)))
+            except UsvlabError as exc:
+                jobs.append(Job(s.name, pol, where, error=str(exc)))
+    outcomes = execute(jobs, registry, workers=workers, figures=figures, progress=progress)
+    labels = {s.name: encounter_label(s) for s in samples}
     rows = []
     for o in outcomes:
         row: dict[str, Any] = {"sample": o.scenario, "avoidance": o.avoidance, "encounter": labels[o.scenario]}
@@ -220,8 +238,11 @@ def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: 
     for pol in policies:
         f = ok[ok["avoidance"] == pol]
         n = len(f)
-        row: dict[str, Any] = {"policy": pol, "runs": int((frame["avoidance"] == pol).sum()), "failed": int(
-            ((frame["avoidance"] == pol) & (frame["status"] != "ok")).sum())}
+        row: dict[str, Any] = {
+            "policy": pol,
+            "runs": int((frame["avoidance"] == pol).sum()),
+            "failed": int(((frame["avoidance"] == pol) & (frame["status"] != "ok")).sum()),
+        }
         for key, col in (("collision", "collided"), ("violation", "safety_violated"), ("goal", "reached_goal")):
             k = int(f[col].sum()) if n else 0
             lo, hi = _wilson(k, n)
@@ -238,20 +259,31 @@ def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: 
             diff = (a - b).dropna().to_numpy(dtype=float)
             row["paired_min_distance_diff_mean"] = float(diff.mean()) if len(diff) else math.nan
             if len(diff) >= 2 and np.ptp(diff) > 0:
-                res = stats.bootstrap((diff,), np.mean, confidence_level=0.95, n_resamples=2000,
-                                      rng=np.random.default_rng(seed), method="percentile")
-                row["paired_ci_low"], row["paired_ci_high"] = float(res.confidence_interval.low), float(res.confidence_interval.high)
+                res = stats.bootstrap(
+                    (diff,),
+                    np.mean,
+                    confidence_level=0.95,
+                    n_resamples=2000,
+                    rng=np.random.default_rng(seed),
+                    method="percentile",
+                )
+                row["paired_ci_low"], row["paired_ci_high"] = (
+                    float(res.confidence_interval.low),
+                    float(res.confidence_interval.high),
+                )
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def summary_markdown(spec: MonteCarloSpec, summary: pd.DataFrame, frame: pd.DataFrame) -> str:
-    def rate(r, key):
+    def rate(r: pd.Series, key: str) -> str:
         return f"{100 * r[f'{key}_rate']:.1f} % [{100 * r[f'{key}_ci_low']:.1f}, {100 * r[f'{key}_ci_high']:.1f}]"
 
     lines = [
-        f"# Monte-Carlo batch `{spec.name}`", "",
-        f"{spec.runs} samples from `{spec.base}`, seed {spec.seed}; rates with 95 % Wilson intervals.", "",
+        f"# Monte-Carlo batch `{spec.name}`",
+        "",
+        f"{spec.runs} samples from `{spec.base}`, seed {spec.seed}; rates with 95 % Wilson intervals.",
+        "",
         "| policy | runs | failed | collision | d_min violated | goal reached | min dist mean [m] | p05 [m] | "
         f"min dist - {spec.policies[0]} [m] (95 % CI) | path [m] | avoiding [s] | alterations (small) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -271,21 +303,35 @@ def summary_markdown(spec: MonteCarloSpec, summary: pd.DataFrame, frame: pd.Data
     ok = frame[frame["status"] == "ok"].copy()
     if len(ok):
         ok["obstacles"] = ok["encounter"].str.count(r"\+") + 1
-        lines += ["", "By number of obstacles (collision / d_min violated / mean min distance):", "",
-                  "| policy | " + " | ".join(f"{n} obstacle(s)" for n in sorted(ok["obstacles"].unique())) + " |",
-                  "|---|" + "---|" * ok["obstacles"].nunique()]
+        lines += [
+            "",
+            "By number of obstacles (collision / d_min violated / mean min distance):",
+            "",
+            "| policy | " + " | ".join(f"{n} obstacle(s)" for n in sorted(ok["obstacles"].unique())) + " |",
+            "|---|" + "---|" * ok["obstacles"].nunique(),
+        ]
         for pol in summary["policy"]:
             cells = []
             for n in sorted(ok["obstacles"].unique()):
                 f = ok[(ok["avoidance"] == pol) & (ok["obstacles"] == n)]
-                cells.append(f"{100 * f['collided'].mean():.1f} % / {100 * f['safety_violated'].mean():.1f} % / "
-                             f"{f['min_distance'].mean():.2f} m (n={len(f)})" if len(f) else "-")
+                cells.append(
+                    f"{100 * f['collided'].mean():.1f} % / {100 * f['safety_violated'].mean():.1f} % / "
+                    f"{f['min_distance'].mean():.2f} m (n={len(f)})"
+                    if len(f)
+                    else "-"
+                )
             lines.append(f"| {pol} | " + " | ".join(cells) + " |")
     enc = frame.drop_duplicates("sample")["encounter"].str.split("+")
     by_type = enc.explode().value_counts()
-    by_count = enc.str.len().value_counts().sort_index()
-    lines += ["", "Obstacles by initial encounter: " + ", ".join(f"{k} {v}" for k, v in by_type.items())
-              + ". Samples by number of obstacles: " + ", ".join(f"{k}: {v}" for k, v in by_count.items()) + "."]
+    by_count = enc.map(len).value_counts().sort_index()
+    lines += [
+        "",
+        "Obstacles by initial encounter: "
+        + ", ".join(f"{k} {v}" for k, v in by_type.items())
+        + ". Samples by number of obstacles: "
+        + ", ".join(f"{k}: {v}" for k, v in by_count.items())
+        + ".",
+    ]
     failed = frame[frame["status"] != "ok"]
     if len(failed):
         lines += ["", "Failed runs:", ""] + [f"- {r.sample} [{r.avoidance}]: {r.status}" for r in failed.itertuples()]

@@ -1,13 +1,13 @@
 """Figures of one or several runs of the same scenario (matplotlib, no pyplot state).
 
-Charts follow ``CONVENTIONS.md``: east on the horizontal axis, north on the
+Charts follow the conventions of the documentation: east on the horizontal axis, north on the
 vertical axis, equal aspect, so a starboard turn looks like a right turn.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -16,7 +16,7 @@ from matplotlib.patches import Circle, Polygon
 
 from .config import Scenario
 from .engine import obstacle_column
-from .io import atomic_path
+from .storage import atomic_path
 
 Run = tuple[str, pd.DataFrame]
 COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink")
@@ -71,12 +71,19 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
     times = list(snapshot_times) if snapshot_times is not None else _snapshot_times(scenario, float(longest["t"].iloc[-1]))
     d_min = scenario.evaluation.d_min
     shared = _same_traffic(runs, scenario)
-    traffic_runs = [("", longest, "0.3")] if shared else [(f" ({lb})", df, COLORS[i % len(COLORS)]) for i, (lb, df) in enumerate(runs)]
+    traffic_runs = (
+        [("", longest, "0.3")] if shared else [(f" ({lb})", df, COLORS[i % len(COLORS)]) for i, (lb, df) in enumerate(runs)]
+    )
     for j, o in enumerate(scenario.obstacles):
         for suffix, df, color in traffic_runs:
-            ax.plot(df[obstacle_column(o.name, "y")], df[obstacle_column(o.name, "x")], color=color,
-                    ls=OBSTACLE_STYLES[(j + 1) % 4] if not shared else OBSTACLE_STYLES[j % 4], lw=1,
-                    label=f"{o.name} track{suffix}")
+            ax.plot(
+                df[obstacle_column(o.name, "y")],
+                df[obstacle_column(o.name, "x")],
+                color=color,
+                ls=OBSTACLE_STYLES[(j + 1) % 4] if not shared else OBSTACLE_STYLES[j % 4],
+                lw=1,
+                label=f"{o.name} track{suffix}",
+            )
     for i, (label, df) in enumerate(runs):
         color = COLORS[i % len(COLORS)]
         ax.plot(df["y"], df["x"], color=color, lw=1.6, label=f"USV ({label})")
@@ -84,8 +91,16 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
             if t > df["t"].iloc[-1] + 1e-9:
                 continue
             row = _row_at(df, t)
-            ax.add_patch(Polygon(hull_outline(row.x, row.y, row.psi, scenario.own_ship.length), closed=True,
-                                 fc=color, ec="k", lw=0.5, alpha=0.8))
+            ax.add_patch(
+                Polygon(
+                    hull_outline(row.x, row.y, row.psi, scenario.own_ship.length),
+                    closed=True,
+                    fc=color,
+                    ec="k",
+                    lw=0.5,
+                    alpha=0.8,
+                )
+            )
     for t in times:
         for _, df, color in traffic_runs:
             if t > df["t"].iloc[-1] + 1e-9:
@@ -93,8 +108,15 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
             row = _row_at(df, t)
             for o in scenario.obstacles:
                 n, e = row[obstacle_column(o.name, "x")], row[obstacle_column(o.name, "y")]
-                ax.add_patch(Polygon(hull_outline(n, e, row[obstacle_column(o.name, "course")], o.length), closed=True,
-                                     fc="0.5", ec=color if not shared else "k", lw=0.8 if not shared else 0.5))
+                ax.add_patch(
+                    Polygon(
+                        hull_outline(n, e, row[obstacle_column(o.name, "course")], o.length),
+                        closed=True,
+                        fc="0.5",
+                        ec=color if not shared else "k",
+                        lw=0.8 if not shared else 0.5,
+                    )
+                )
                 ax.add_patch(Circle((e, n), d_min, fill=False, ec=color if not shared else "0.4", ls=":", lw=0.8))
         row = _row_at(longest, t)
         ax.annotate(f"t={t:.0f}s", (row.y, row.x), textcoords="offset points", xytext=(6, -10), fontsize=7, color="0.2")
@@ -114,8 +136,13 @@ def plot_distance_and_xte(runs: Sequence[Run], scenario: Scenario, path: Path) -
     for i, (label, df) in enumerate(runs):
         color = COLORS[i % len(COLORS)]
         for j, o in enumerate(scenario.obstacles):
-            ax1.plot(df["t"], df[obstacle_column(o.name, "distance")], color=color, ls=OBSTACLE_STYLES[j % 4],
-                     label=f"{label}: {o.name}")
+            ax1.plot(
+                df["t"],
+                df[obstacle_column(o.name, "distance")],
+                color=color,
+                ls=OBSTACLE_STYLES[j % 4],
+                label=f"{label}: {o.name}",
+            )
         ax2.plot(df["t"], df["cross_track_error"], color=color, label=label)
     ax1.axhline(scenario.evaluation.d_min, color="k", lw=1, ls="--", label=f"d_min = {scenario.evaluation.d_min:g} m")
     ax1.set_ylabel("distance to obstacle [m]")
@@ -142,10 +169,11 @@ def plot_course_and_speed(runs: Sequence[Run], scenario: Scenario, path: Path) -
         ax1.plot(t, np.degrees(df["psi_d"]), color=color, lw=0.8, ls="--", label=f"{label}: psi_d")
         ax2.plot(t, df["u"], color=color, label=f"{label}: u")
         ax2.plot(t, df["u_d"], color=color, lw=0.8, ls="--", label=f"{label}: u_d")
-        avoiding = (df["mode"].astype(str) != "path_following").to_numpy()
+        avoiding = df["avoiding"].to_numpy(dtype=bool)
         if len(runs) == 1 and avoiding.any():
-            ax1.fill_between(t, 0, 1, where=avoiding, transform=ax1.get_xaxis_transform(), color=color, alpha=0.08,
-                             label="avoiding")
+            ax1.fill_between(
+                t, 0, 1, where=avoiding, transform=ax1.get_xaxis_transform(), color=color, alpha=0.08, label="avoiding"
+            )
     ax1.set_ylabel("heading [deg, clockwise from north]")
     ax1.grid(True, alpha=0.3)
     ax1.legend(fontsize=7, ncol=2)
@@ -157,7 +185,9 @@ def plot_course_and_speed(runs: Sequence[Run], scenario: Scenario, path: Path) -
     return save_figure(fig, path)
 
 
-def save_run_figures(runs: Sequence[Run], scenario: Scenario, out_dir: Path, snapshot_times: Sequence[float] | None = None) -> list[Path]:
+def save_run_figures(
+    runs: Sequence[Run], scenario: Scenario, out_dir: Path, snapshot_times: Sequence[float] | None = None
+) -> list[Path]:
     """The three standard figures of one run (or overlaid runs) into ``out_dir``."""
     out_dir = Path(out_dir)
     return [

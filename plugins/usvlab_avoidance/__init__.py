@@ -8,14 +8,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import usvlab
+from usvlab import AvoidancePolicy
 
 from .passthrough import NoAvoidance
 from .sbg_srf import SBGSRF
 from .vo import PVO, VO
 
+__all__ = ["PVO", "SBGSRF", "VO", "NoAvoidance"]
+
 
 @usvlab.hookimpl
-def usvlab_register_avoidance(register):
+def usvlab_register_avoidance(register: Callable[[type[AvoidancePolicy]], None]) -> None:
+    """Register ``none``, ``vo``, ``pvo`` and ``sbg_srf``."""
     for cls in (NoAvoidance, VO, PVO, SBGSRF):
         register(cls)

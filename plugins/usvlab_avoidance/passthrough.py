@@ -4,17 +4,19 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from usvlab import AvoidanceDecision, AvoidancePolicy, ComponentParams
+from usvlab import Array, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
 
 
 class NoAvoidance(AvoidancePolicy):
     """Pass the guidance's ``(u_d, psi_d)`` through unchanged; the mode is always ``path_following``."""
 
-    name: ClassVar[str] = "none"
+    kind: ClassVar[str] = "none"
     modes: ClassVar[tuple[str, ...]] = ("path_following",)
+    passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following"})
 
     class Params(ComponentParams):
-        pass
+        """No parameters."""
 
-    def decide(self, t, eta, nu, obstacles, command):
-        return AvoidanceDecision(float(command.speed[0]), float(command.course[0]), "path_following", float(command.yaw_rate[0]))
+    def decide(self, t: float, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand) -> AvoidanceDecision:
+        """The guidance's command, whatever the traffic."""
+        return self.passes_through(command)

@@ -46,9 +46,9 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from usvlab import AvoidanceDecision, AvoidancePolicy, ComponentParams
+from usvlab import Array, AvoidanceContext, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
 from usvlab.colregs import Encounter, EncounterSectors, classify
-from usvlab.kinematics import body_to_ned, wrap_angle
+from usvlab.kinematics import ned_velocity, wrap_angle
 
 
 def radial_compensation(U: float, v0: float, e: float, lookahead: float) -> float:
@@ -70,8 +70,9 @@ def radial_compensation(U: float, v0: float, e: float, lookahead: float) -> floa
 class SBGSRF(AvoidancePolicy):
     """Set-based guidance with safe-radius following (Moe and Pettersen 2016); see the module docstring."""
 
-    name: ClassVar[str] = "sbg_srf"
+    kind: ClassVar[str] = "sbg_srf"
     modes: ClassVar[tuple[str, ...]] = ("path_following", "collision_avoidance")
+    passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following"})
 
     class Params(ComponentParams):
         safe_radius: float = Field(20.0, gt=0, description="r0, the radius kept around the obstacle, m (default d_min)")
@@ -88,26 +89,31 @@ class SBGSRF(AvoidancePolicy):
         sectors: EncounterSectors = Field(default_factory=EncounterSectors, description="encounter classification sectors")
 
         @model_validator(mode="after")
-        def _radii(self):
+        def _radii(self) -> SBGSRF.Params:
             if self.switching_radius < self.safe_radius:
                 raise ValueError("switching_radius must be at least safe_radius (r_m >= r0)")
             return self
 
-    def reset(self, context):
+    params: SBGSRF.Params
+
+    def reset(self, context: AvoidanceContext) -> None:
+        """No set task active; the direction is chosen at the first switch."""
         super().reset(context)
         self.target: str | None = None
         self.lam = -1.0
 
-    def _heading(self, rho, phi, U, beta, v0, lam):
+    def _heading(self, rho: float, phi: float, U: float, beta: float, v0: float, lam: float) -> float:
+        """``psi_oa`` of the circle-following LOS (module docstring) for the obstacle at bearing ``phi``."""
         e = self.params.safe_radius - rho
         k = radial_compensation(U, v0, e, self.params.lookahead)
         angle = math.pi / 2 - (math.copysign(math.pi / 2, k) if math.isinf(k) else math.atan((e + k) / self.params.lookahead))
         return wrap_angle(phi + lam * angle - beta)
 
-    def decide(self, t, eta, nu, obstacles, command):
+    def decide(self, t: float, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand) -> AvoidanceDecision:
+        """Switch between the tasks by the tangent-cone test and steer round the nearest obstacle's circle."""
         p = self.params
-        u_d, psi_los = float(command.speed[0]), float(command.course[0])
-        pf = AvoidanceDecision(u_d, psi_los, "path_following", float(command.yaw_rate[0]))
+        u_d, psi_los = float(command.speed[0]), float(command.heading[0])
+        pf = self.passes_through(command)
         if len(obstacles) == 0:
             self.target = None
             return pf
@@ -134,10 +140,11 @@ class SBGSRF(AvoidancePolicy):
                 self._switch(j, eta, nu, obstacles, rho, n_hat, U, beta, psi_los)
         phi = math.atan2(n_hat[1], n_hat[0])
         v0 = float(obstacles.velocity[j] @ n_hat)
-        return AvoidanceDecision(u_d, self._heading(rho, phi, U, beta, v0, self.lam), "collision_avoidance",
-                                 target=self.target)
+        return AvoidanceDecision(u_d, self._heading(rho, phi, U, beta, v0, self.lam), "collision_avoidance", target=self.target)
 
-    def _switch(self, j, eta, nu, obstacles, rho, n_hat, U, beta, psi_los):
+    def _switch(
+        self, j: int, eta: Array, nu: Array, obstacles: Obstacles, rho: float, n_hat: Array, U: float, beta: float, psi_los: float
+    ) -> None:
         """Activate the set task for obstacle ``j`` and choose the direction ``lambda`` once."""
         p = self.params
         self.target = obstacles.names[j]
@@ -145,9 +152,16 @@ class SBGSRF(AvoidancePolicy):
             self.lam = -1.0 if p.direction == "starboard" else 1.0
             return
         if p.direction == "colregs":
-            v_a = body_to_ned(np.array([eta[2]]), nu[None, :])[0, :2]
-            code = classify(eta[:2], eta[2], v_a, obstacles.position[j : j + 1], obstacles.course[j : j + 1],
-                            obstacles.velocity[j : j + 1], p.sectors)[0]
+            v_a = ned_velocity(eta, nu)
+            code = classify(
+                eta[:2],
+                eta[2],
+                v_a,
+                obstacles.position[j : j + 1],
+                obstacles.course[j : j + 1],
+                obstacles.velocity[j : j + 1],
+                p.sectors,
+            )[0]
             if code in (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY, Encounter.CROSSING_STAND_ON):
                 self.lam = -1.0
                 return

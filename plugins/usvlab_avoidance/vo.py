@@ -36,20 +36,30 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from usvlab import AvoidanceDecision, AvoidancePolicy, ComponentParams
+from usvlab import (
+    Array,
+    AvoidanceContext,
+    AvoidanceDecision,
+    AvoidancePolicy,
+    ClosedLoopRollout,
+    ComponentParams,
+    GuidanceCommand,
+    Obstacles,
+)
 from usvlab.colregs import Encounter, EncounterSectors, classify
-from usvlab import kernels
 from usvlab.cpa import collision_risk, cpa
-from usvlab.kinematics import body_to_ned, course_velocity, wrap_angle
-from usvlab.rollout import reference_rollout
-from usvlab.velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_total_velocity_obstacle, partition
+from usvlab.kinematics import body_to_ned, course_velocity, ned_velocity, wrap_angle
+
+from . import kernels
+from .velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_total_velocity_obstacle, partition
 
 EncounterName = Literal["head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on"]
+DEFAULT_RESTRICTED: tuple[EncounterName, ...] = ("head_on", "crossing_give_way")
 
 
 class SearchParams(ComponentParams):
@@ -72,7 +82,7 @@ class SearchParams(ComponentParams):
     gamma: float = Field(20.0, ge=0, description="risk weight of eq. (16) (Table 2); the paper asks gamma > alpha > beta")
     colregs: bool = Field(True, description="restrict V_c to COLREG-compliant velocities (Step 1)")
     restricted_encounters: list[EncounterName] = Field(
-        default_factory=lambda: ["head_on", "crossing_give_way"],
+        default_factory=lambda: list(DEFAULT_RESTRICTED),
         description="encounters in which passing with the obstacle to starboard (V2) is excluded",
     )
     sectors: EncounterSectors = Field(default_factory=EncounterSectors, description="encounter classification sectors")
@@ -81,11 +91,13 @@ class SearchParams(ComponentParams):
     )
     screening_chunk: int = Field(96, ge=1, description="candidates screened per batch in the early-stopping search")
     use_compiled: bool = Field(
-        True, description="use the compiled kernels (and a plugin's compiled rollout when offered); False: numpy reference"
+        True,
+        description="screen candidates with the compiled kernels; False: the numpy reference functions "
+        "(the rollout is the engine's choice: engine.compiled_rollout)",
     )
 
     @model_validator(mode="after")
-    def _consistent(self):
+    def _consistent(self) -> SearchParams:
         if self.speed_max < self.speed_min:
             raise ValueError("speed_max must not be below speed_min")
         if self.obstacle_domain_radius is not None and self.own_domain_radius + self.obstacle_domain_radius < self.d_min:
@@ -103,12 +115,16 @@ class _VelocitySearch(AvoidancePolicy):
     """
 
     modes: ClassVar[tuple[str, ...]] = ("path_following", "avoiding", "no_free_velocity")
-    Params: ClassVar[type[SearchParams]] = SearchParams
+    passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following"})
+    Params = SearchParams
+    params: SearchParams
 
-    def __init__(self, params=None, **kwargs):
+    def __init__(self, params: Any = None, **kwargs: Any) -> None:
         super().__init__(params, **kwargs)
         p = self.params
-        self.radius = p.own_domain_radius + (p.obstacle_domain_radius if p.obstacle_domain_radius is not None else p.d_min - p.own_domain_radius)
+        self.radius = p.own_domain_radius + (
+            p.obstacle_domain_radius if p.obstacle_domain_radius is not None else p.d_min - p.own_domain_radius
+        )
         self.horizon = p.vo_horizon if p.vo_horizon is not None else p.t_max
         n_u = int(math.floor((p.speed_max - p.speed_min) / p.speed_step + 1e-9)) + 1
         speeds = p.speed_min + p.speed_step * np.arange(n_u)
@@ -121,20 +137,34 @@ class _VelocitySearch(AvoidancePolicy):
         self.grid_speeds, self.grid_offsets = su.ravel(), so.ravel()
         self._restricted = np.array([Encounter[e.upper()] for e in p.restricted_encounters], dtype=np.int8)
         self._latched: dict[str, int] = {}
-        self.last = None
+        self.last: dict[str, Any] | None = None
 
-    def reset(self, context):
+    def reset(self, context: AvoidanceContext) -> None:
+        """Forget the latched encounters and the last diagnostics."""
         super().reset(context)
         self._latched = {}
         self.last = None
 
     # -- prediction -------------------------------------------------------------------------
     @abstractmethod
-    def predict(self, eta, nu, speeds, courses):
-        """Per candidate: time ``t_i`` (s), position ``(n, 2)`` and velocity ``(n, 2)`` (NED) after the manoeuvre."""
+    def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> tuple[Array, Array, Array]:
+        """The state after each candidate's manoeuvre.
 
-    def screen(self, eta, nu, obstacles, speeds, courses):
-        """``f_CPA`` (eqs. 14-15) and the predicted smallest future closest approach, per candidate ``(n,)``."""
+        Parameters
+        ----------
+        eta, nu
+            Present state, shape ``(3,)``.
+        speeds, courses
+            Candidate speeds (m/s) and courses (rad), shape ``(n,)``.
+
+        Returns
+        -------
+        t_i, position, velocity
+            Time (s) ``(n,)``, NED position (m) ``(n, 2)`` and velocity (m/s) ``(n, 2)``.
+        """
+
+    def screen(self, eta: Array, nu: Array, obstacles: Obstacles, speeds: Array, courses: Array) -> tuple[np.ndarray, Array]:
+        """``f_CPA`` (eqs. 14-15) and the predicted smallest future closest approach (m), per candidate ``(n,)``."""
         p = self.params
         t_i, p_i, v_i = self.predict(eta, nu, speeds, courses)
         if p.use_compiled:
@@ -144,13 +174,14 @@ class _VelocitySearch(AvoidancePolicy):
         t_cpa, d_cpa = cpa(p_i[:, None, :], v_i[:, None, :], p_obs, obstacles.velocity[None, :, :])
         risk = (dist <= p.d_min) | collision_risk(t_cpa, d_cpa, p.t_max, p.d_min)
         future = np.where(t_cpa > 0.0, d_cpa, dist)
-        return risk.any(axis=1), future.min(axis=1)
+        return np.asarray(risk.any(axis=1)), np.asarray(future.min(axis=1))
 
     # -- decision ---------------------------------------------------------------------------
-    def decide(self, t, eta, nu, obstacles, command):
+    def decide(self, t: float, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand) -> AvoidanceDecision:
+        """One decision of the set-based flow (see the module docstring)."""
         p = self.params
-        u_d, psi_d = float(command.speed[0]), float(command.course[0])
-        pf = AvoidanceDecision(u_d, psi_d, "path_following", float(command.yaw_rate[0]))
+        u_d, psi_d = float(command.speed[0]), float(command.heading[0])
+        pf = self.passes_through(command)
         if len(obstacles) == 0:
             self._latched.clear()
             return pf
@@ -171,8 +202,9 @@ class _VelocitySearch(AvoidancePolicy):
         else:
             restricted = np.zeros(len(obstacles), dtype=bool)
         free = self.free_velocities(eta[:2], v_lin, obstacles, restricted)
-        base = ((p.alpha * (self.speed_values - u_d) ** 2)[:, None]
-                + (p.beta * wrap_angle(courses - psi_d) ** 2)[None, :]).ravel()
+        base = (
+            (p.alpha * (self.speed_values - u_d) ** 2)[:, None] + (p.beta * wrap_angle(courses - psi_d) ** 2)[None, :]
+        ).ravel()
         # Step 4: the cost of eq. (16) over V_c ∩ V_l
         if free.any():
             i, f_cpa = self._cheapest(eta, nu, obstacles, gs, gc, base, np.nonzero(free)[0])
@@ -185,7 +217,9 @@ class _VelocitySearch(AvoidancePolicy):
         self.last = {"free": free, "base_cost": base, "f_cpa": f_cpa, "index": i, "speeds": gs, "courses": gc}
         return AvoidanceDecision(float(gs[i]), float(gc[i]), mode)
 
-    def _cheapest(self, eta, nu, obstacles, speeds, courses, base, candidates):
+    def _cheapest(
+        self, eta: Array, nu: Array, obstacles: Obstacles, speeds: Array, courses: Array, base: Array, candidates: np.ndarray
+    ) -> tuple[int, Array]:
         """Index of the minimum of ``base + gamma f_CPA`` over ``candidates`` (lowest index on ties).
 
         With ``exhaustive_search`` every candidate is screened.  Otherwise the
@@ -218,7 +252,7 @@ class _VelocitySearch(AvoidancePolicy):
                 best_cost, best = float(cost[k]), int(ties.min())
         return best, f_cpa
 
-    def free_velocities(self, p_a, v, obstacles, restricted):
+    def free_velocities(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
         """``V_c`` membership of own velocities ``v`` ``(n, 2)``: outside the TVO, not ``V2`` of a restricted obstacle."""
         if self.params.use_compiled:
             return kernels.free_velocities(p_a, v, obstacles.position, obstacles.velocity, self.radius, self.horizon, restricted)
@@ -228,14 +262,14 @@ class _VelocitySearch(AvoidancePolicy):
             free &= ~((side == V2_PASS_B_TO_STARBOARD) & restricted[None, :]).any(axis=1)
         return free
 
-    def _restricted_obstacles(self, eta, nu, obstacles):
+    def _restricted_obstacles(self, eta: Array, nu: Array, obstacles: Obstacles) -> np.ndarray:
         """Obstacles whose encounter (latched when the avoidance started) forbids ``V2``.
 
         The encounter of every obstacle is classified once, at the first
         avoiding step, and kept until the policy returns to path following.
         """
         if any(name not in self._latched for name in obstacles.names):
-            v_a = body_to_ned(np.array([eta[2]]), nu[None, :])[0, :2]
+            v_a = ned_velocity(eta, nu)
             codes = classify(eta[:2], eta[2], v_a, obstacles.position, obstacles.course, obstacles.velocity, self.params.sectors)
             for j, name in enumerate(obstacles.names):
                 self._latched.setdefault(name, int(codes[j]))
@@ -254,14 +288,26 @@ class VO(_VelocitySearch):
     ``t_i = 0`` and the velocity is ``u (cos psi, sin psi)``.
     """
 
-    name: ClassVar[str] = "vo"
+    kind: ClassVar[str] = "vo"
+    Params = SearchParams
 
-    class Params(SearchParams):
-        pass
-
-    def predict(self, eta, nu, speeds, courses):
+    def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> tuple[Array, Array, Array]:
+        """Linear prediction, eq. (13): the candidate velocity from the present position at ``t_i = 0``."""
         n = len(speeds)
         return np.zeros(n), np.broadcast_to(eta[:2], (n, 2)), course_velocity(speeds, courses)
+
+
+class PVOParams(SearchParams):
+    """Parameters of ``pvo``: those of ``vo`` plus the closed-loop prediction's."""
+
+    course_tolerance_deg: float = Field(1.0, gt=0, description="course change accomplished below this heading error, deg")
+    rollout_cap: float = Field(15.0, gt=0, description="longest prediction of a manoeuvre, s")
+    prediction_step: float | None = Field(
+        None, gt=0, description="integration step of the prediction, s; default the sampling period T"
+    )
+    post_manoeuvre_velocity: Literal["predicted", "candidate"] = Field(
+        "predicted", description="velocity used after t_i: the predicted one (paper) or the candidate's"
+    )
 
 
 class PVO(_VelocitySearch):
@@ -273,39 +319,27 @@ class PVO(_VelocitySearch):
     the screening of eqs. (14)-(15) uses the predicted position and velocity
     at that time ``t_i``.  With ``post_manoeuvre_velocity="candidate"`` the
     velocity after ``t_i`` is taken as the candidate's instead of the
-    predicted one.  The compiled rollout of a plugin (hook
-    ``usvlab_closed_loop_rollout``) is used when offered and
-    ``use_compiled`` is set; otherwise the vectorised reference.
+    predicted one.  The rollout is the one the context carries: a plugin's compiled rollout
+    (hook ``usvlab_closed_loop_rollout``) when offered, otherwise the vectorised reference.
     """
 
-    name: ClassVar[str] = "pvo"
+    kind: ClassVar[str] = "pvo"
+    Params = PVOParams
+    params: PVOParams
 
-    class Params(SearchParams):
-        course_tolerance_deg: float = Field(1.0, gt=0, description="course change accomplished below this heading error, deg")
-        rollout_cap: float = Field(15.0, gt=0, description="longest prediction of a manoeuvre, s")
-        prediction_step: float | None = Field(None, gt=0, description="integration step of the prediction, s; default the sampling period T")
-        post_manoeuvre_velocity: Literal["predicted", "candidate"] = Field(
-            "predicted", description="velocity used after t_i: the predicted one (paper) or the candidate's"
-        )
-
-    def reset(self, context):
+    def reset(self, context: AvoidanceContext) -> None:
+        """Take the context's rollout and fix the prediction step, cap and tolerance."""
         super().reset(context)
         p = self.params
         self.dt_pred = p.prediction_step or context.dt
         self.max_steps = int(math.ceil(p.rollout_cap / self.dt_pred - 1e-9))
         self.tolerance = math.radians(p.course_tolerance_deg)
-        compiled = context.extras.get("closed_loop_rollout") if p.use_compiled else None
-        if compiled is not None:
-            self.rollout = lambda eta, nu, s, c: compiled(eta, nu, s, c, self.dt_pred, self.tolerance, self.max_steps)
-        else:
-            step = lambda e, n, tau: context.step(e, n, tau, self.dt_pred)  # noqa: E731
-            self.rollout = lambda eta, nu, s, c: reference_rollout(
-                context.controller, step, eta, nu, s, c, self.dt_pred, self.tolerance, self.max_steps
-            )
+        self.rollout: ClosedLoopRollout = context.rollout
         self.candidate_steps = 0
 
-    def predict(self, eta, nu, speeds, courses):
-        res = self.rollout(eta, nu, speeds, courses)
+    def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> tuple[Array, Array, Array]:
+        """Closed-loop prediction, eqs. (11)-(12): the state when the heading change is accomplished."""
+        res = self.rollout(eta, nu, speeds, courses, self.dt_pred, self.tolerance, self.max_steps)
         self.candidate_steps += res.steps
         if self.params.post_manoeuvre_velocity == "predicted":
             vel = body_to_ned(res.eta[:, 2], res.nu)[:, :2]

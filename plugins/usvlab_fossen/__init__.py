@@ -5,13 +5,14 @@ Registered as the plant ``fossen3dof``.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 import numpy as np
 from pydantic import Field, model_validator
 
 import usvlab
-from usvlab import ComponentParams, PlantModel
+from usvlab import Array, ComponentParams, PlantModel
 
 
 class Fossen3DOF(PlantModel):
@@ -30,7 +31,7 @@ class Fossen3DOF(PlantModel):
     is off by default (the paper gives none).
     """
 
-    name: ClassVar[str] = "fossen3dof"
+    kind: ClassVar[str] = "fossen3dof"
 
     class Params(ComponentParams):
         m11: float = Field(3980.0, gt=0, description="surge mass incl. added mass, kg (Table 1)")
@@ -51,14 +52,16 @@ class Fossen3DOF(PlantModel):
         tau_r_max: float | None = Field(None, gt=0, description="yaw moment saturation |tau_r|, N m; none by default")
 
         @model_validator(mode="after")
-        def _positive_definite(self):
+        def _positive_definite(self) -> Fossen3DOF.Params:
             if self.m23 != self.m32:
                 raise ValueError("M must be symmetric: m23 must equal m32")
             if self.m22 * self.m33 - self.m23 * self.m32 <= 0:
                 raise ValueError("M must be positive definite: m22 * m33 > m23 * m32")
             return self
 
-    def __init__(self, params=None, **kwargs):
+    params: Fossen3DOF.Params
+
+    def __init__(self, params: Any = None, **kwargs: Any) -> None:
         super().__init__(params, **kwargs)
         p = self.params
         self._M = np.array([[p.m11, 0.0, 0.0], [0.0, p.m22, p.m23], [0.0, p.m32, p.m33]])
@@ -70,14 +73,17 @@ class Fossen3DOF(PlantModel):
         self._m11, self._m22, self._m23 = p.m11, p.m22, p.m23
         self._limits = (p.tau_u_max, p.tau_r_max)
 
-    def mass_matrix(self) -> np.ndarray:
+    def mass_matrix(self) -> Array:
+        """``M`` of eq. (1), shape ``(3, 3)``."""
         return self._M.copy()
 
-    def damping_coefficients(self, nu: np.ndarray) -> np.ndarray:
+    def damping_coefficients(self, nu: Array) -> Array:
         """Diagonal of ``D(nu)`` (positive for dissipation), shape ``(n, 3)``."""
-        return self._d1 + self._d2 * np.abs(nu) + self._d3 * nu * nu
+        result: Array = self._d1 + self._d2 * np.abs(nu) + self._d3 * nu * nu
+        return result
 
-    def hydrodynamic_forces(self, nu: np.ndarray) -> np.ndarray:
+    def hydrodynamic_forces(self, nu: Array) -> Array:
+        """``C(nu) nu + D(nu) nu`` (eq. 1) for ``nu`` of shape ``(n, 3)``; (N, N, N m)."""
         u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
         f = self.damping_coefficients(nu) * nu
         c13 = self._m22 * v + self._m23 * r
@@ -86,7 +92,8 @@ class Fossen3DOF(PlantModel):
         f[:, 2] += (c13 - self._m11 * v) * u
         return f
 
-    def actuate(self, tau: np.ndarray) -> np.ndarray:
+    def actuate(self, tau: Array) -> Array:
+        """Saturate ``tau_u`` and ``tau_r`` if limits are set; shape ``(n, 3)``."""
         tu, tr = self._limits
         if tu is None and tr is None:
             return tau
@@ -99,5 +106,6 @@ class Fossen3DOF(PlantModel):
 
 
 @usvlab.hookimpl
-def usvlab_register_plants(register):
+def usvlab_register_plants(register: Callable[[type[PlantModel]], None]) -> None:
+    """Register ``fossen3dof``."""
     register(Fossen3DOF)

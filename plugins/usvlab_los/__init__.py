@@ -6,16 +6,17 @@ Registered as the guidance law ``los``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
 
 import usvlab
-from usvlab import ComponentParams, GuidanceCommand, GuidanceLaw
+from usvlab import Array, ComponentParams, GuidanceCommand, GuidanceLaw
 
 
-def leg_frame(a: np.ndarray, b: np.ndarray, position: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+def leg_frame(a: Array, b: Array, position: Array) -> tuple[float, Array, Array]:
     """Path angle of leg ``a -> b`` and the along-track / signed cross-track coordinates of ``position`` ``(n, 2)``.
 
     The cross-track error ``e`` is positive when the point lies to starboard of
@@ -39,7 +40,7 @@ class LOS(GuidanceLaw):
     ``"stop"`` commands zero speed.
     """
 
-    name: ClassVar[str] = "los"
+    kind: ClassVar[str] = "los"
 
     class Params(ComponentParams):
         lookahead: float = Field(40.0, gt=0, description="look-ahead distance Delta, m (Table 2)")
@@ -53,21 +54,27 @@ class LOS(GuidanceLaw):
             "(for routes sailed with detours; off by default: eq. 18 alone)",
         )
 
-    def reset(self, route, speed):
+    params: LOS.Params
+
+    def reset(self, route: Array, speed: float) -> None:
+        """Start on the first leg."""
         self.route = np.asarray(route, dtype=float)
         self.speed = float(speed)
         self._k = 1
         self._finished = False
 
     @property
-    def finished(self):
+    def finished(self) -> bool:
+        """The last waypoint has been reached."""
         return self._finished
 
     @property
-    def active_leg(self):
+    def active_leg(self) -> int:
+        """Index of the waypoint steered to."""
         return self._k
 
-    def update(self, t, eta, nu, dt):
+    def update(self, t: float, eta: Array, nu: Array, dt: float) -> None:
+        """Switch waypoints by eq. (18) (or by passing, if configured)."""
         if self._finished:
             return
         wp = self.route[self._k]
@@ -82,14 +89,15 @@ class LOS(GuidanceLaw):
             else:
                 self._finished = True
 
-    def cross_track(self, eta: np.ndarray) -> tuple[float, np.ndarray]:
+    def cross_track(self, eta: Array) -> tuple[float, Array]:
         """Path angle and signed cross-track error of the active leg for ``eta`` ``(n, 3)``."""
         a, b = self.route[self._k - 1], self.route[self._k]
         psi_p = math.atan2(b[1] - a[1], b[0] - a[0])
         e = -(eta[:, 0] - a[0]) * math.sin(psi_p) + (eta[:, 1] - a[1]) * math.cos(psi_p)
         return psi_p, e
 
-    def guide(self, t, eta, nu):
+    def guide(self, t: float, eta: Array, nu: Array) -> GuidanceCommand:
+        """Eq. (17) for every row of ``eta`` ``(n, 3)``."""
         psi_p, e = self.cross_track(eta)
         n = len(eta)
         course = psi_p + np.arctan(-e / self.params.lookahead)
@@ -99,5 +107,6 @@ class LOS(GuidanceLaw):
 
 
 @usvlab.hookimpl
-def usvlab_register_guidance(register):
+def usvlab_register_guidance(register: Callable[[type[GuidanceLaw]], None]) -> None:
+    """Register ``los``."""
     register(LOS)

@@ -5,17 +5,18 @@ Registered as the controller ``pd``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 from pydantic import Field
 
 import usvlab
-from usvlab import ComponentParams, Controller
+from usvlab import Array, ClosedLoopRollout, ComponentParams, Controller, PlantModel
 
 
 class PD(Controller):
-    """Eq. (19), after Myre (2016), as read in ``CONVENTIONS.md``.
+    """Eq. (19), after Myre (2016), with the surge gain read in 1/s (see the documentation's conventions).
 
     ``tau_u = [C(nu) nu + D(nu) nu]_u + m11 K_pu (u_d - u)``: the model's
     Coriolis and surge damping are cancelled, so ``u_dot = K_pu (u_d - u)``.
@@ -25,14 +26,17 @@ class PD(Controller):
     ``M`` and the hydrodynamic forces are read from the bound plant.
     """
 
-    name: ClassVar[str] = "pd"
+    kind: ClassVar[str] = "pd"
 
     class Params(ComponentParams):
         K_pu: float = Field(0.1, gt=0, description="surge proportional gain, 1/s (Table 2)")
         K_ppsi: float = Field(5.0, gt=0, description="yaw proportional gain, 1/s^2 per rad (Table 2)")
         K_dpsi: float = Field(1.0, ge=0, description="yaw derivative gain, s (Table 2)")
 
-    def bind(self, plant):
+    params: PD.Params
+
+    def bind(self, plant: PlantModel) -> None:
+        """Read ``m11`` and ``m33`` from the plant's mass matrix."""
         super().bind(plant)
         M = plant.mass_matrix()
         p = self.params
@@ -40,21 +44,23 @@ class PD(Controller):
         self._kpsi = float(M[2, 2]) * p.K_ppsi
         self._kd = p.K_dpsi
 
-    def control(self, eta, nu, speed, course, yaw_rate):
+    def control(self, eta: Array, nu: Array, speed: Array, heading: Array, yaw_rate: Array) -> Array:
+        """Eq. (19) for a batch of states ``(n, 3)`` and references ``(n,)``; returns ``tau`` ``(n, 3)``."""
         tau = np.zeros_like(nu)
         tau[:, 0] = self.plant.hydrodynamic_forces(nu)[:, 0] + self._ku * (speed - nu[:, 0])
-        heading_error = usvlab.wrap_angle(course - eta[:, 2])
+        heading_error = usvlab.wrap_angle(heading - eta[:, 2])
         tau[:, 2] = self._kpsi * (heading_error + self._kd * (yaw_rate - nu[:, 2]))
         return tau
 
 
 @usvlab.hookimpl
-def usvlab_register_controllers(register):
+def usvlab_register_controllers(register: Callable[[type[Controller]], None]) -> None:
+    """Register ``pd``."""
     register(PD)
 
 
 @usvlab.hookimpl
-def usvlab_closed_loop_rollout(plant, controller, integrator):
+def usvlab_closed_loop_rollout(plant: PlantModel, controller: Controller, integrator: str) -> ClosedLoopRollout | None:
     """The compiled rollout of :mod:`usvlab_pd.rollout` for Fossen + PD with eq. (12)'s integrator."""
     from usvlab_fossen import Fossen3DOF
 

@@ -11,18 +11,24 @@ compilation is cached on disk).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 
-from usvlab.rollout import RolloutResult
+from usvlab import Array, RolloutResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from usvlab_fossen import Fossen3DOF
+
+    from . import PD
 
 # coefficient vector layout
 (M11, M22, M23, M32, M33, XU1, XU2, XU3, YV1, YV2, YV3, NR1, NR2, NR3, TAU_U_MAX, TAU_R_MAX, KPU, KPPSI, KDPSI) = range(19)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _wrap(a):
+def _wrap(a: float) -> float:
     # heading differences stay within a few turns: shift instead of a modulo
     while a > math.pi:
         a -= 2.0 * math.pi
@@ -37,7 +43,7 @@ _C2, _C4, _C6, _C8, _C10, _C12 = -0.5, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 /
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _rotate(c, s, d, psi):
+def _rotate(c: float, s: float, d: float, psi: float) -> tuple[float, float]:
     """cos and sin of ``psi = psi_old + d`` from those of ``psi_old``.
 
     For ``|d| <= 0.2`` rad the Taylor series below are exact to double
@@ -53,7 +59,19 @@ def _rotate(c, s, d, psi):
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract", "nsz", "arcp"})
-def _rollout(eta0, nu0, speeds, courses, dt, tol, max_steps, c, t_out, eta_out, nu_out):
+def _rollout(
+    eta0: Array,
+    nu0: Array,
+    speeds: Array,
+    courses: Array,
+    dt: float,
+    tol: float,
+    max_steps: int,
+    c: Array,
+    t_out: Array,
+    eta_out: Array,
+    nu_out: Array,
+) -> int:
     m11, m22, m23, m32, m33 = c[M11], c[M22], c[M23], c[M32], c[M33]
     det = m22 * m33 - m23 * m32
     inv_m11 = 1.0 / m11
@@ -103,21 +121,52 @@ def _rollout(eta0, nu0, speeds, courses, dt, tol, max_steps, c, t_out, eta_out, 
 
 
 class FossenPDRollout:
-    """:class:`usvlab.rollout.ClosedLoopRollout` for ``fossen3dof`` + ``pd`` + semi-implicit Euler."""
+    """:class:`usvlab.ClosedLoopRollout` for ``fossen3dof`` + ``pd`` + semi-implicit Euler."""
 
-    def __init__(self, plant, controller):
+    def __init__(self, plant: Fossen3DOF, controller: PD) -> None:
         p, g = plant.params, controller.params
         inf = np.inf
-        self.coefficients = np.array([
-            p.m11, p.m22, p.m23, p.m32, p.m33, p.X_u1, p.X_u2, p.X_u3, p.Y_v1, p.Y_v2, p.Y_v3,
-            p.N_r1, p.N_r2, p.N_r3, inf if p.tau_u_max is None else p.tau_u_max,
-            inf if p.tau_r_max is None else p.tau_r_max, g.K_pu, g.K_ppsi, g.K_dpsi,
-        ])
+        self.coefficients = np.array(
+            [
+                p.m11,
+                p.m22,
+                p.m23,
+                p.m32,
+                p.m33,
+                p.X_u1,
+                p.X_u2,
+                p.X_u3,
+                p.Y_v1,
+                p.Y_v2,
+                p.Y_v3,
+                p.N_r1,
+                p.N_r2,
+                p.N_r3,
+                inf if p.tau_u_max is None else p.tau_u_max,
+                inf if p.tau_r_max is None else p.tau_r_max,
+                g.K_pu,
+                g.K_ppsi,
+                g.K_dpsi,
+            ]
+        )
 
-    def __call__(self, eta0, nu0, speeds, courses, dt, tolerance, max_steps):
+    def __call__(
+        self, eta0: Array, nu0: Array, speeds: Array, headings: Array, dt: float, tolerance: float, max_steps: int
+    ) -> RolloutResult:
+        """The compiled rollout (see :class:`usvlab.ClosedLoopRollout`)."""
         n = len(speeds)
         t, eta, nu = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
-        steps = _rollout(np.ascontiguousarray(eta0, dtype=float), np.ascontiguousarray(nu0, dtype=float),
-                         np.ascontiguousarray(speeds, dtype=float), np.ascontiguousarray(courses, dtype=float),
-                         float(dt), float(tolerance), int(max_steps), self.coefficients, t, eta, nu)
+        steps = _rollout(
+            np.ascontiguousarray(eta0, dtype=float),
+            np.ascontiguousarray(nu0, dtype=float),
+            np.ascontiguousarray(speeds, dtype=float),
+            np.ascontiguousarray(headings, dtype=float),
+            float(dt),
+            float(tolerance),
+            int(max_steps),
+            self.coefficients,
+            t,
+            eta,
+            nu,
+        )
         return RolloutResult(t, eta, nu, int(steps))

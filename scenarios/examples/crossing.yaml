@@ -5,14 +5,14 @@ duration: 100.0          # s of simulated time
 dt: 0.1                  # s, sampling period T
 own_ship:
   position: [-100.0, 100.0]   # [north, east] m
-  course: 0.0                 # rad, clockwise from north
+  heading: 0.0                 # rad, clockwise from north
   speed: 4.0                  # m/s surge
   length: 8.0                 # m
   waypoints: [[-100.0, 100.0], [100.0, 100.0]]
 obstacles:
   - name: OV
     position: [50.0, 50.0]
-    course: 2.35619449        # 0.75 pi
+    heading: 2.35619449        # 0.75 pi
     speed: 3.0
     length: 8.0
 components:

@@ -6,13 +6,13 @@ duration: 100.0
 dt: 0.1
 own_ship:
   position: [-100.0, 100.0]
-  course: 0.0
+  heading: 0.0
   speed: 4.0
   waypoints: [[-100.0, 100.0], [100.0, 100.0]]
 obstacles:
   - name: OV
     position: [100.0, 100.0]
-    course: -3.141592653589793
+    heading: -3.141592653589793
     speed: 3.0
     waypoints: [[100.0, 100.0], [-300.0, 100.0]]
 components:

@@ -9,14 +9,14 @@ duration: 100.0
 dt: 0.1                       # s, sampling period T (Table 2)
 own_ship:                     # USV, Table 3
   position: [-100.0, 100.0]   # [north, east] m
-  course: 0.0                 # rad, clockwise from north
+  heading: 0.0                 # rad, clockwise from north
   speed: 4.0                  # m/s
   length: 8.0                 # m (usvlab assumption, see README)
   waypoints: [[-100.0, 100.0], [100.0, 100.0]]
 obstacles:
   - name: OV                # course -pi rad
     position: [100.0, 100.0]
-    course: -3.141592653589793
+    heading: -3.141592653589793
     speed: 3.0
     length: 8.0
 components:

@@ -9,19 +9,19 @@ duration: 100.0
 dt: 0.1                       # s, sampling period T (Table 2)
 own_ship:                     # USV, Table 4
   position: [0.0, 0.0]   # [north, east] m
-  course: 0.7853981633974483  # rad, clockwise from north
+  heading: 0.7853981633974483  # rad, clockwise from north
   speed: 5.0                  # m/s
   length: 8.0                 # m (usvlab assumption, see README)
   waypoints: [[0.0, 0.0], [140.0, 140.0]]
 obstacles:
   - name: OV1                # course 0.75 pi rad
     position: [130.0, 20.0]
-    course: 2.356194490192345
+    heading: 2.356194490192345
     speed: 3.0
     length: 8.0
   - name: OV2                # course 0.21 pi rad
     position: [50.0, 50.0]
-    course: 0.6597344572538565
+    heading: 0.6597344572538565
     speed: 1.0
     length: 8.0
 components:

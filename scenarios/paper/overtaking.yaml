@@ -9,14 +9,14 @@ duration: 100.0
 dt: 0.1                       # s, sampling period T (Table 2)
 own_ship:                     # USV, Table 3
   position: [-100.0, 100.0]   # [north, east] m
-  course: 0.0                 # rad, clockwise from north
+  heading: 0.0                 # rad, clockwise from north
   speed: 4.0                  # m/s
   length: 8.0                 # m (usvlab assumption, see README)
   waypoints: [[-100.0, 100.0], [100.0, 100.0]]
 obstacles:
   - name: OV                # course 0 rad
     position: [-70.0, 100.0]
-    course: 0.0
+    heading: 0.0
     speed: 2.0
     length: 8.0
 components:

@@ -9,14 +9,14 @@ duration: 100.0
 dt: 0.1
 own_ship:
   position: [100.0, -100.0]   # [north, east] m  (paper: [-100.0, 100.0])
-  course: 1.570796326795   # rad clockwise from north (paper: 0.000000 rad from east)
+  heading: 1.570796326795   # rad clockwise from north (paper: 0.000000 rad from east)
   speed: 4.0
   length: 8.0
   waypoints: [[100.0, -100.0], [100.0, 100.0]]
 obstacles:
   - name: OV
     position: [100.0, 100.0]   # paper: [100.0, 100.0]
-    course: 4.712388980385   # paper: -3.141593 rad from east
+    heading: 4.712388980385   # paper: -3.141593 rad from east
     speed: 3.0
     length: 8.0
 components:

@@ -9,19 +9,19 @@ duration: 100.0
 dt: 0.1
 own_ship:
   position: [0.0, 0.0]   # [north, east] m  (paper: [0.0, 0.0])
-  course: 0.785398163397   # rad clockwise from north (paper: 0.785398 rad from east)
+  heading: 0.785398163397   # rad clockwise from north (paper: 0.785398 rad from east)
   speed: 5.0
   length: 8.0
   waypoints: [[0.0, 0.0], [140.0, 140.0]]
 obstacles:
   - name: OV1
     position: [20.0, 130.0]   # paper: [130.0, 20.0]
-    course: -0.785398163397   # paper: 2.356194 rad from east
+    heading: -0.785398163397   # paper: 2.356194 rad from east
     speed: 3.0
     length: 8.0
   - name: OV2
     position: [50.0, 50.0]   # paper: [50.0, 50.0]
-    course: 0.911061869541   # paper: 0.659734 rad from east
+    heading: 0.911061869541   # paper: 0.659734 rad from east
     speed: 1.0
     length: 8.0
 components:

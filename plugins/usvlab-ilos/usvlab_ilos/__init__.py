@@ -13,29 +13,36 @@ disturbance (current, or unmodelled sway drift) leaves under plain LOS.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 from pydantic import Field
 
 import usvlab
-from usvlab import GuidanceCommand
+from usvlab import Array, GuidanceCommand, GuidanceLaw
 from usvlab_los import LOS
 
 
 class IntegralLOS(LOS):
     """Integral LOS on the same waypoint logic (acceptance circles) as ``los``."""
 
-    name: ClassVar[str] = "ilos"
+    kind: ClassVar[str] = "ilos"
 
     class Params(LOS.Params):
+        """Those of ``los`` plus the integral gain."""
+
         integral_gain: float = Field(0.5, ge=0, description="sigma, dimensionless; 0 recovers plain LOS")
 
-    def reset(self, route, speed):
+    params: IntegralLOS.Params
+
+    def reset(self, route: Array, speed: float) -> None:
+        """Start on the first leg with a zero integral."""
         super().reset(route, speed)
         self._ei = 0.0
 
-    def update(self, t, eta, nu, dt):
+    def update(self, t: float, eta: Array, nu: Array, dt: float) -> None:
+        """Switch waypoints as ``los`` does and integrate the cross-track error."""
         leg = self.active_leg
         super().update(t, eta, nu, dt)
         if self.active_leg != leg:
@@ -44,7 +51,8 @@ class IntegralLOS(LOS):
         d = self.params.lookahead
         self._ei += dt * d * e[0] / (d * d + (e[0] + self.params.integral_gain * self._ei) ** 2)
 
-    def guide(self, t, eta, nu):
+    def guide(self, t: float, eta: Array, nu: Array) -> GuidanceCommand:
+        """ILOS heading for every row of ``eta`` ``(n, 3)``."""
         cmd = super().guide(t, eta, nu)
         psi_p, e = self.cross_track(eta)
         course = psi_p - np.arctan((e + self.params.integral_gain * self._ei) / self.params.lookahead)
@@ -52,5 +60,6 @@ class IntegralLOS(LOS):
 
 
 @usvlab.hookimpl
-def usvlab_register_guidance(register):
+def usvlab_register_guidance(register: Callable[[type[GuidanceLaw]], None]) -> None:
+    """Register ``ilos``."""
     register(IntegralLOS)

@@ -12,12 +12,26 @@ import math
 
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
-from .cpa import EPS_SPEED
+from usvlab import Array
+from usvlab.cpa import EPS_SPEED
+
+BoolArray = NDArray[np.bool_]
 
 
 @numba.njit(cache=True, nogil=True)
-def screen_candidates(p_i, v_i, t_i, p_b, v_b, d_min, t_max, risk_out, future_out):
+def screen_candidates(
+    p_i: Array,
+    v_i: Array,
+    t_i: Array,
+    p_b: Array,
+    v_b: Array,
+    d_min: float,
+    t_max: float,
+    risk_out: BoolArray,
+    future_out: Array,
+) -> None:
     """Eqs. (14)-(15) from predicted states, reduced over obstacles.
 
     ``risk_out[i]``: some obstacle, moved linearly to ``t_i[i]``, is within
@@ -48,7 +62,9 @@ def screen_candidates(p_i, v_i, t_i, p_b, v_b, d_min, t_max, risk_out, future_ou
 
 
 @numba.njit(cache=True, nogil=True)
-def outside_tvo(p_a, v, p_b, v_b, radius, horizon, restricted, free_out):
+def outside_tvo(
+    p_a: Array, v: Array, p_b: Array, v_b: Array, radius: float, horizon: float, restricted: BoolArray, free_out: BoolArray
+) -> None:
     """Candidates outside the (truncated) TVO and, for ``restricted`` obstacles, not in ``V2``.
 
     Same rules as :func:`usvlab.velocity_obstacle.in_velocity_obstacle` and
@@ -82,20 +98,37 @@ def outside_tvo(p_a, v, p_b, v_b, radius, horizon, restricted, free_out):
         free_out[i] = ok
 
 
-def screen(p_i, v_i, t_i, p_b, v_b, d_min, t_max):
+def screen(p_i: Array, v_i: Array, t_i: Array, p_b: Array, v_b: Array, d_min: float, t_max: float) -> tuple[BoolArray, Array]:
     """Wrapper: ``(risk (n,), future (n,))``."""
     n = len(p_i)
     risk, future = np.empty(n, dtype=np.bool_), np.empty(n)
-    screen_candidates(np.ascontiguousarray(p_i, dtype=float), np.ascontiguousarray(v_i, dtype=float),
-                      np.ascontiguousarray(t_i, dtype=float), np.ascontiguousarray(p_b, dtype=float),
-                      np.ascontiguousarray(v_b, dtype=float), float(d_min), float(t_max), risk, future)
+    screen_candidates(
+        np.ascontiguousarray(p_i, dtype=float),
+        np.ascontiguousarray(v_i, dtype=float),
+        np.ascontiguousarray(t_i, dtype=float),
+        np.ascontiguousarray(p_b, dtype=float),
+        np.ascontiguousarray(v_b, dtype=float),
+        float(d_min),
+        float(t_max),
+        risk,
+        future,
+    )
     return risk, future
 
 
-def free_velocities(p_a, v, p_b, v_b, radius, horizon, restricted):
+def free_velocities(
+    p_a: Array, v: Array, p_b: Array, v_b: Array, radius: float, horizon: float, restricted: np.ndarray
+) -> BoolArray:
     """Wrapper: boolean ``(n,)``, True outside the TVO and COLREG-compliant."""
     out = np.empty(len(v), dtype=np.bool_)
-    outside_tvo(np.ascontiguousarray(p_a, dtype=float), np.ascontiguousarray(v, dtype=float),
-                np.ascontiguousarray(p_b, dtype=float), np.ascontiguousarray(v_b, dtype=float),
-                float(radius), float(horizon), np.ascontiguousarray(restricted, dtype=np.bool_), out)
+    outside_tvo(
+        np.ascontiguousarray(p_a, dtype=float),
+        np.ascontiguousarray(v, dtype=float),
+        np.ascontiguousarray(p_b, dtype=float),
+        np.ascontiguousarray(v_b, dtype=float),
+        float(radius),
+        float(horizon),
+        np.ascontiguousarray(restricted, dtype=np.bool_),
+        out,
+    )
     return out

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .cpa import cpa
+from usvlab.cpa import cpa
 
 Array = NDArray[np.float64]
 
@@ -73,9 +73,13 @@ def in_total_velocity_obstacle(
         return np.zeros(len(v_a), dtype=bool)
     inside = in_velocity_obstacle(
         np.asarray(p_a, dtype=float)[None, None, :] if np.ndim(p_a) == 1 else np.asarray(p_a)[:, None, :],
-        v_a[:, None, :], p_b[None, :, :], np.asarray(v_b, dtype=float)[None, :, :], radius, horizon,
+        v_a[:, None, :],
+        p_b[None, :, :],
+        np.asarray(v_b, dtype=float)[None, :, :],
+        radius,
+        horizon,
     )
-    return inside.any(axis=1)
+    return np.asarray(inside.any(axis=1))
 
 
 def partition(p_a: ArrayLike, v_a: ArrayLike, p_b: ArrayLike, v_b: ArrayLike) -> NDArray[np.int8]:

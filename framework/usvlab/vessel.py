@@ -1,0 +1,320 @@
+"""One vessel under closed-loop control: guidance, avoidance, controller, plant and integrator.
+
+The engine steps a :class:`ClosedLoopVessel` for the own ship, and a traffic model whose
+obstacles navigate themselves (``reactive``) steps one per obstacle, so every vessel gets the
+same checks: each component's output has the type and shape its contract promises and is
+finite, the avoidance mode is one the policy declares, and the state stays finite and within
+the divergence limits.  A violation stops the run with a :class:`usvlab.SimulationError`
+naming the time and the component.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import numpy as np
+
+from .components import (
+    Array,
+    AvoidanceContext,
+    AvoidanceDecision,
+    AvoidancePolicy,
+    ClosedLoopRollout,
+    ComponentChoice,
+    Controller,
+    GuidanceCommand,
+    GuidanceLaw,
+    Obstacles,
+    PlantModel,
+    VesselState,
+)
+from .errors import SimulationError
+from .integrators import INTEGRATORS
+from .kinematics import ned_velocity, wrap_angle
+from .registry import Registry
+from .rollout import ReferenceRollout
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Divergence limits of a vessel's state: ``|u|, |v| <= max_speed`` (m/s), ``|r| <= max_yaw_rate`` (rad/s)."""
+
+    max_speed: float = 100.0
+    max_yaw_rate: float = 10.0
+
+
+def call(component: str, t: float, fn: Callable[..., T], *args: Any) -> T:
+    """Call a component method; any exception becomes a :class:`SimulationError` naming ``component`` and ``t``."""
+    try:
+        return fn(*args)
+    except SimulationError:
+        raise
+    except Exception as exc:
+        raise SimulationError(f"{type(exc).__name__}: {exc}", time=t, component=component) from exc
+
+
+def _finite(values: tuple[float, ...], what: str, t: float, component: str) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise SimulationError(f"{what} is not finite ({[float(v) for v in values]})", time=t, component=component)
+
+
+def avoidance_context(
+    registry: Registry,
+    plant: PlantModel,
+    controller: Controller,
+    integrator: str = "semi_implicit_euler",
+    dt: float = 0.1,
+    own_length: float = 8.0,
+    rng: np.random.Generator | None = None,
+    *,
+    compiled_rollout: bool = True,
+) -> AvoidanceContext:
+    """The context a policy is reset with.
+
+    Parameters
+    ----------
+    registry
+        Asked for a compiled rollout of this plant, controller and integrator (hook
+        ``usvlab_closed_loop_rollout``) when ``compiled_rollout`` is set.
+    plant, controller
+        The vessel's plant and its bound controller.
+    integrator
+        Name of the run's integrator (:data:`usvlab.integrators.INTEGRATORS`).
+    dt
+        Sampling period (s).
+    own_length
+        Hull length (m).
+    rng
+        Generator handed to the policy (default: seeded with 0).
+    compiled_rollout
+        Use a plugin's compiled rollout when one is offered; otherwise the reference.
+    """
+    integrate_fn = INTEGRATORS[integrator]
+
+    def integrate(eta: Array, nu: Array, tau: Array, dt: float) -> tuple[Array, Array]:
+        return integrate_fn(plant, eta, nu, tau, dt)
+
+    fast = registry.closed_loop_rollout(plant, controller, integrator) if compiled_rollout else None
+    rollout: ClosedLoopRollout = fast if fast is not None else ReferenceRollout(controller, integrate)
+    return AvoidanceContext(plant, controller, integrate, rollout, dt, own_length, rng or np.random.default_rng(0))
+
+
+class ClosedLoopVessel:
+    """A vessel stepped by the engine: decide at ``t``, then integrate to ``t + dt``.
+
+    Parameters
+    ----------
+    name
+        The vessel's name (``own`` for the own ship).
+    plant, guidance, avoidance, controller
+        Its components, the controller bound to the plant; the guidance is reset with the
+        route and the policy with ``context`` here.
+    context
+        The avoidance context (integrator, rollout, ``dt``, generator).
+    route, speed
+        Route ``(k, 2)`` (m) and path-following speed (m/s) for the guidance law.
+    state
+        Initial pose and surge speed.
+    limits
+        Divergence limits.
+    component_prefix
+        Prefix of the component names in error messages (``"traffic OV1 "`` for an obstacle).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        plant: PlantModel,
+        guidance: GuidanceLaw,
+        avoidance: AvoidancePolicy,
+        controller: Controller,
+        context: AvoidanceContext,
+        route: Array,
+        speed: float,
+        state: VesselState,
+        limits: Limits,
+        component_prefix: str = "",
+    ) -> None:
+        self.name = name
+        self.plant, self.guidance, self.avoidance, self.controller = plant, guidance, avoidance, controller
+        self.integrate = context.integrate
+        self.dt = context.dt
+        self._limits = np.array([limits.max_speed, limits.max_speed, limits.max_yaw_rate])
+        self._limit_text = (
+            f"|u|,|v| <= {limits.max_speed} m/s, |r| <= {limits.max_yaw_rate} rad/s (engine.max_speed, engine.max_yaw_rate)"
+        )
+        p = component_prefix
+        self._names = {f: f"{p}{f}" for f in ("plant", "guidance", "avoidance", "controller")}
+        self._modes = frozenset(avoidance.modes)
+        self._passive = avoidance.passive_modes
+        call(self._names["guidance"], 0.0, guidance.reset, np.asarray(route, dtype=float), float(speed))
+        call(self._names["avoidance"], 0.0, avoidance.reset, context)
+        self._eta = np.array([[state.position[0], state.position[1], wrap_angle(float(state.heading))]])
+        self._nu = np.array([[float(state.speed), 0.0, 0.0]])
+        self.command: GuidanceCommand | None = None
+        self.decision: AvoidanceDecision | None = None
+        self.tau: Array = np.zeros((1, 3))
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def eta(self) -> Array:
+        """Present pose ``[x, y, psi]``, shape ``(3,)``."""
+        return self._eta[0]
+
+    @property
+    def nu(self) -> Array:
+        """Present body velocities ``[u, v, r]``, shape ``(3,)``."""
+        return self._nu[0]
+
+    @property
+    def velocity(self) -> Array:
+        """Present NED velocity ``[v_north, v_east]`` (m/s), shape ``(2,)``."""
+        return ned_velocity(self._eta[0], self._nu[0])
+
+    @property
+    def mode(self) -> str:
+        """The avoidance mode of the last decision (``""`` before the first one)."""
+        return self.decision.mode if self.decision is not None else ""
+
+    @property
+    def avoiding(self) -> bool:
+        """The last decision was in a mode that is not one of the policy's passive modes."""
+        return self.decision is not None and self.decision.mode not in self._passive
+
+    # -- one step ----------------------------------------------------------------------------
+    def decide(self, t: float, obstacles: Obstacles) -> None:
+        """Guidance, avoidance and control at ``t`` (s): sets :attr:`command`, :attr:`decision`, :attr:`tau`."""
+        n = self._names
+        eta, nu = self._eta, self._nu
+        call(n["guidance"], t, self.guidance.update, t, eta[0], nu[0], self.dt)
+        cmd = call(n["guidance"], t, self.guidance.guide, t, eta, nu)
+        if not isinstance(cmd, GuidanceCommand):
+            raise SimulationError(
+                f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand", time=t, component=n["guidance"]
+            )
+        try:
+            values = (float(cmd.speed[0]), float(cmd.heading[0]), float(cmd.yaw_rate[0]))
+        except (TypeError, IndexError, ValueError) as exc:
+            raise SimulationError(
+                f"guide() fields must be arrays of shape (1,): {exc}", time=t, component=n["guidance"]
+            ) from None
+        _finite(values, "guidance command", t, n["guidance"])
+        decision = call(n["avoidance"], t, self.avoidance.decide, t, eta[0], nu[0], obstacles, cmd)
+        if not isinstance(decision, AvoidanceDecision):
+            raise SimulationError(
+                f"decide() returned {type(decision).__name__}, expected usvlab.AvoidanceDecision",
+                time=t,
+                component=n["avoidance"],
+            )
+        _finite((decision.speed, decision.heading, decision.yaw_rate), "avoidance reference", t, n["avoidance"])
+        if decision.mode not in self._modes:
+            raise SimulationError(
+                f"mode {decision.mode!r} is not one of {self.avoidance.modes}", time=t, component=n["avoidance"]
+            )
+        tau = call(
+            n["controller"],
+            t,
+            self.controller.control,
+            eta,
+            nu,
+            np.array([decision.speed]),
+            np.array([wrap_angle(decision.heading)]),
+            np.array([decision.yaw_rate]),
+        )
+        if not isinstance(tau, np.ndarray) or tau.shape != (1, 3):
+            raise SimulationError(
+                f"control() returned {type(tau).__name__} of shape {getattr(tau, 'shape', None)}, "
+                "expected an array of shape (1, 3)",
+                time=t,
+                component=n["controller"],
+            )
+        if not np.isfinite(tau).all():
+            raise SimulationError(f"control force tau is not finite ({tau[0].tolist()})", time=t, component=n["controller"])
+        self.command, self.decision, self.tau = cmd, decision, tau
+
+    def advance(self, t: float) -> None:
+        """Integrate from ``t`` to ``t + dt`` with the last decision's forces; checks the new state."""
+        name = self._names["plant"]
+        eta, nu = call(name, t, self.integrate, self._eta, self._nu, self.tau, self.dt)
+        t1 = t + self.dt
+        if not (np.isfinite(eta).all() and np.isfinite(nu).all()):
+            raise SimulationError(
+                f"state became non-finite (eta={eta[0].tolist()}, nu={nu[0].tolist()})", time=t1, component=name
+            )
+        if (np.abs(nu[0]) > self._limits).any():
+            raise SimulationError(
+                f"state diverged: nu = {nu[0].tolist()} exceeds the limits {self._limit_text}", time=t1, component=name
+            )
+        eta[0, 2] = wrap_angle(float(eta[0, 2]))
+        self._eta, self._nu = eta, nu
+
+
+def build_vessel(
+    registry: Registry,
+    state: VesselState,
+    *,
+    route: Array,
+    speed: float,
+    components: Mapping[str, ComponentChoice],
+    integrator: str,
+    dt: float,
+    limits: Limits,
+    seed: int | np.random.Generator,
+    compiled_rollout: bool = True,
+    component_prefix: str = "",
+) -> ClosedLoopVessel:
+    """Build a :class:`ClosedLoopVessel` from component choices ``{family: {kind, params}}``.
+
+    ``components`` must hold ``plant``, ``guidance``, ``avoidance`` and ``controller``.
+    """
+
+    def choice(family: str) -> tuple[str, Mapping[str, Any]]:
+        c = components[family]
+        return str(c["kind"]), c.get("params") or {}
+
+    plant = registry.build(PlantModel, *choice("plant"))
+    controller = registry.build(Controller, *choice("controller"))
+    guidance = registry.build(GuidanceLaw, *choice("guidance"))
+    avoidance = registry.build(AvoidancePolicy, *choice("avoidance"))
+    controller.bind(plant)
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    context = avoidance_context(registry, plant, controller, integrator, dt, state.length, rng, compiled_rollout=compiled_rollout)
+    return ClosedLoopVessel(
+        state.name,
+        plant=plant,
+        guidance=guidance,
+        avoidance=avoidance,
+        controller=controller,
+        context=context,
+        route=route,
+        speed=speed,
+        state=state,
+        limits=limits,
+        component_prefix=component_prefix,
+    )
+
+
+def bound_policy(
+    registry: Registry,
+    kind: str,
+    params: Mapping[str, Any] | None = None,
+    *,
+    plant: str = "fossen3dof",
+    controller: str = "pd",
+    integrator: str = "semi_implicit_euler",
+    dt: float = 0.1,
+    compiled_rollout: bool = True,
+) -> AvoidancePolicy:
+    """An avoidance policy reset on a default-parameter plant and controller: for tools, benchmarks and tests."""
+    p = registry.build(PlantModel, plant)
+    c = registry.build(Controller, controller)
+    c.bind(p)
+    policy = registry.build(AvoidancePolicy, kind, params)
+    policy.reset(avoidance_context(registry, p, c, integrator, dt, compiled_rollout=compiled_rollout))
+    return policy
