@@ -1,19 +1,21 @@
 # usvlab: the two commands of the README.
 #   make demo   set up, then run the paper's scenarios with every policy (figures + table)
-#   make test   set up, then run the test suite
+#   make test   set up, then lint, type-check, build the docs and run the whole test suite
+# and, for the inner loop of development:
+#   make test-fast   the tests without the closed-loop scenario runs (marker "slow"), no lint
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= runs/paper
 
-.PHONY: setup demo test bench figures clean
+.PHONY: setup demo test test-fast lint docs bench figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
 	touch $@
 
 # The example third-party plugin is installed for the tests, which discover
@@ -27,17 +29,29 @@ setup: $(VENV)/.installed
 demo: setup
 	$(BIN)/usvlab paper --out $(OUT)
 
-test: setup $(VENV)/.installed-example
-	$(BIN)/python -m pytest -q
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+docs: setup
+	$(BIN)/mkdocs build --strict --quiet --site-dir site
+
+# The hypothesis profile "ci" is derandomised: the same examples on every run.
+test: setup $(VENV)/.installed-example lint docs
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q
+
+test-fast: setup $(VENV)/.installed-example
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: setup
 	$(BIN)/usvlab bench
 
-# Refresh the README's figures from a fresh run of the paper's experiments.
+# Refresh the documentation's figures from a fresh run of the paper's experiments.
 figures: demo
 	for s in head_on overtaking crossing multi_vessel crossing_enu multi_vessel_enu; do \
 	  for f in trajectory distance_xte course_speed; do cp $(OUT)/$$s/$$f.png docs/figures/$${s}_$$f.png; done; \
 	done
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .hypothesis
+	rm -rf $(VENV) runs site .pytest_cache .hypothesis .mypy_cache .ruff_cache

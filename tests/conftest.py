@@ -12,13 +12,11 @@ from hypothesis import HealthCheck, settings
 
 from usvlab.registry import make_registry
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "scenarios"
-
-settings.register_profile(
-    "usvlab", deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=bool(os.environ.get("CI"))
-)
-settings.load_profile("usvlab")
+# "dev" explores new examples on every run; "ci" (selected by `make test`, hence by .ci/run) is
+# derandomised: the same examples every time, so a property that fails once fails on every run.
+settings.register_profile("dev", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("ci", parent=settings.get_profile("dev"), derandomize=True, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
 
 @pytest.fixture

@@ -2,18 +2,22 @@
 
 import json
 import subprocess
+from pathlib import Path
 
 import pandas as pd
+import pytest
 
 import usvlab
-from conftest import SCENARIOS
 from usvlab.api import compare
 from usvlab.batch import markdown_table, metrics_frame
 from usvlab.config import load_scenario
 
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
 HEAD_ON = SCENARIOS / "paper" / "head_on.yaml"
 
 
+@pytest.mark.slow
 def test_batch_survives_a_failing_run_and_records_why(tmp_path):
     sc = load_scenario(HEAD_ON, ["duration=30"])
     outcomes, _ = compare(
@@ -38,6 +42,7 @@ def test_batch_survives_a_failing_run_and_records_why(tmp_path):
     assert "min_distance.OV" in csv.columns
 
 
+@pytest.mark.slow
 def test_parallel_batch_gives_the_same_metrics_as_serial(tmp_path):
     sc = load_scenario(HEAD_ON, ["duration=40"])
     _, serial = compare(sc, ["pvo", "sbg_srf"], tmp_path / "a", workers=1, figures=False)
@@ -70,6 +75,7 @@ class CautiousPlugin:
         register(Cautious)
 
 
+@pytest.mark.slow
 def test_components_registered_from_python_take_part_in_parallel_batches(tmp_path):
     reg = usvlab.make_registry([CautiousPlugin()])
     sc = load_scenario(HEAD_ON, ["duration=30"], registry=reg)
@@ -94,6 +100,7 @@ def test_markdown_table_formats_values():
     assert frame.empty
 
 
+@pytest.mark.slow
 def test_compare_command(usvlab_cmd, tmp_path):
     out = tmp_path / "cmp"
     p = subprocess.run(
@@ -112,6 +119,7 @@ def test_compare_command(usvlab_cmd, tmp_path):
     assert bad.returncode != 0 and "Did you mean 'vo'" in bad.stderr
 
 
+@pytest.mark.slow
 def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
     p = subprocess.run(
         [*usvlab_cmd, "bench", "--quick", "--output", str(tmp_path / "b.json")], capture_output=True, text=True, timeout=600
@@ -126,6 +134,7 @@ def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
     assert figures["grid_candidates"] == 17 * 89  # [0, 8] m/s every 0.5, psi +- 1.57 rad every 2 deg
 
 
+@pytest.mark.slow
 def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(tmp_path):
     import yaml
 
@@ -152,6 +161,7 @@ def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(
     assert pd.read_csv(tmp_path / "sweep.csv").shape[0] == 8
 
 
+@pytest.mark.slow
 def test_sweep_command(usvlab_cmd, tmp_path):
     p = subprocess.run(
         [

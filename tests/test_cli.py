@@ -2,11 +2,14 @@
 
 import json
 import subprocess
+from pathlib import Path
 
 import pandas as pd
+import pytest
 import yaml
 
-from conftest import SCENARIOS
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
 
 CROSSING = SCENARIOS / "examples" / "crossing.yaml"
 
@@ -15,6 +18,7 @@ def usv(cmd, *args, cwd=None):
     return subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 def test_run_writes_outputs_and_collision_is_not_an_error(usvlab_cmd, tmp_path):
     out = tmp_path / "run"
     p = usv(usvlab_cmd, "run", CROSSING, "--out", out, "--set", "duration=30")
@@ -29,6 +33,7 @@ def test_run_writes_outputs_and_collision_is_not_an_error(usvlab_cmd, tmp_path):
     assert config["components"]["controller"]["params"]["K_pu"] == 0.1
 
 
+@pytest.mark.slow
 def test_run_with_third_party_guidance(usvlab_cmd, tmp_path):
     p = usv(usvlab_cmd, "run", CROSSING, "--guidance", "ilos", "--out", tmp_path / "r", "--no-figures")
     assert p.returncode == 0, p.stderr

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -29,6 +30,7 @@ def straight_path(offset: float, heading: float, speed: float, duration: float =
     heading=st.floats(-math.radians(60), math.radians(60)),
     speed=st.floats(2.0, 6.0),
 )
+@pytest.mark.slow
 def test_los_pd_drives_cross_track_error_to_zero(offset, heading, speed):
     """Envelope: |e0| <= 60 m, |psi0 - psi_p| <= 60 deg, 2 <= u <= 6 m/s; |e| < 1 m after 150 s."""
     sc = resolve_scenario(straight_path(offset, heading, speed))

@@ -200,3 +200,17 @@ def test_composed_config_loads_back_to_same_model(tmp_path_factory, lookahead, k
 def test_schema_is_the_pydantic_model():
     schema = Scenario.model_json_schema()
     assert {"name", "duration", "dt", "own_ship", "obstacles", "components"} <= set(schema["properties"])
+
+
+def test_switching_components_happens_on_objects_not_yaml_strings(crossing_dict):
+    sc = resolve_scenario(crossing_dict)
+    vo = sc.with_component("avoidance", "vo", {"gamma": 30.0})
+    assert vo.component("avoidance").kind == "vo" and vo.component("avoidance").params["gamma"] == 30.0
+    assert sc.component("avoidance").kind == "none"  # the original is untouched
+    # a kind that YAML would read as a boolean stays a string
+    with pytest.raises(ConfigError, match="unknown avoidance component 'no'"):
+        sc.with_component("avoidance", "no")
+    with pytest.raises(ConfigError, match="unknown field 'gama'"):
+        sc.with_component("avoidance", "pvo", {"gama": 3})
+    same = vo.with_component("avoidance", "vo")  # same kind: its parameters are kept
+    assert same.component("avoidance").params["gamma"] == 30.0

@@ -12,6 +12,7 @@ from usvlab.registry import make_registry
 from usvlab_los import LOS
 
 
+@pytest.mark.slow
 def test_every_registered_component_conforms(shared_registry):
     results = check_all(shared_registry)
     assert ("guidance", "ilos") in results and ("avoidance", "pvo") in results
@@ -71,9 +72,35 @@ def test_policy_ignoring_the_command_is_caught(bad_registry):
     assert problems == ["with no obstacle the guidance's (u_d, psi_d) must pass through"]
 
 
+@pytest.mark.slow
 def test_check_command(usvlab_cmd):
     p = subprocess.run([*usvlab_cmd, "check", "avoidance/pvo", "guidance/ilos"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
     assert "ok   avoidance/pvo (usvlab" in p.stdout and "ok   guidance/ilos (usvlab-ilos" in p.stdout
     bad = subprocess.run([*usvlab_cmd, "check", "avoidance/pov"], capture_output=True, text=True)
     assert bad.returncode != 0 and "Did you mean 'pvo'" in bad.stderr
+
+
+class Cruiser(usvlab.AvoidancePolicy):
+    """Declares a single mode 'cruise' but no passive mode among its modes (test component)."""
+
+    kind = "cruiser"
+    modes = ("cruise",)
+
+    class Params(ComponentParams):
+        pass
+
+    def decide(self, t, eta, nu, obstacles, command):
+        return self.passes_through(command, "cruise")
+
+
+class CruiserPlugin:
+    @usvlab.hookimpl
+    def usvlab_register_avoidance(self, register):
+        register(Cruiser)
+
+
+def test_policy_without_a_declared_passive_mode_is_caught():
+    problems = check_component(make_registry([CruiserPlugin()]), "avoidance", "cruiser")
+    assert any("passive_modes" in p and "'cruise'" in p for p in problems)
+    assert any("with no obstacle the mode must be passive" in p for p in problems)

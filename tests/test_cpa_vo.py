@@ -7,7 +7,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from usvlab.cpa import collision_risk, cpa
+from usvlab.cpa import EPS_SPEED, collision_risk, cpa
 from usvlab_avoidance.velocity_obstacle import (
     V1_MOVING_AWAY,
     V2_PASS_B_TO_STARBOARD,
@@ -66,11 +66,37 @@ def test_cpa_matches_eq4_and_is_the_minimum(pa, va, pb, vb):
 
 @given(points, vels, points, vels, points, angles)
 def test_cpa_invariant_under_translation_and_rotation(pa, va, pb, vb, shift, theta):
+    """Invariant up to the rounding of the moved inputs, amplified by the conditioning of eq. (4).
+
+    Rounding perturbs the relative velocity by about ``dv_err`` and the relative position by
+    ``dp_err``; ``t_CPA = dp . dv / |dv|^2`` then moves by up to ``(|dp| dv_err + |dv| dp_err) / |dv|^2``,
+    which is large when the velocities are nearly equal: the time to CPA of two ships on almost
+    the same velocity is ill-conditioned, the distance much less so.  Near the equal-velocity
+    threshold ``EPS_SPEED`` one side may count as "equal" and the other not: excluded.
+    """
+    eps = np.finfo(float).eps
+    dv, dp = float(np.hypot(*(va - vb))), float(np.hypot(*(pb - pa)))
+    assume(dv == 0.0 or dv > 1e3 * EPS_SPEED)
     R = rot(theta)
     t0, d0 = cpa(pa, va, pb, vb)
     t1, d1 = cpa(R @ pa + shift, R @ va, R @ pb + shift, R @ vb)
-    assert math.isclose(t0, t1, rel_tol=1e-6, abs_tol=1e-6)
-    assert math.isclose(d0, d1, rel_tol=1e-6, abs_tol=1e-6)
+    dv_err = 8 * eps * (np.hypot(*va) + np.hypot(*vb))
+    dp_err = 8 * eps * (np.hypot(*pa) + np.hypot(*pb) + 2 * np.hypot(*shift))
+    t_tol = 1e-6 + ((dp * dv_err + dv * dp_err) / dv**2 if dv > 0 else 0.0)
+    assert abs(t0 - t1) <= t_tol + 1e-6 * abs(t0)
+    assert abs(d0 - d1) <= 1e-6 * (1 + d0) + dv * t_tol + dp_err
+
+
+def test_cpa_time_is_ill_conditioned_for_nearly_equal_velocities():
+    """The case hypothesis once found: 1e-6 m/s of relative speed almost perpendicular to the line
+    of sight; rotating the scene changes t_CPA by far more than 1e-6 s, within the bound above."""
+    pa, pb = np.array([0.0, 0.0]), np.array([100.0, 0.0])
+    va, vb = np.array([5.0, 3.0]), np.array([5.0, 3.0 + 1e-6])
+    t0, _ = cpa(pa, va, pb, vb)
+    assert t0 == pytest.approx(0.0, abs=1e-6)
+    spread = [cpa(rot(th) @ pa, rot(th) @ va, rot(th) @ pb, rot(th) @ vb)[0] for th in np.linspace(-3, 3, 61)]
+    bound = (100.0 * 8 * np.finfo(float).eps * 12) / 1e-12
+    assert 1e-3 < max(abs(t) for t in spread) <= bound
 
 
 @given(points, vels, points, vels)

@@ -2,6 +2,7 @@
 
 import math
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -9,13 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import SCENARIOS
 from usvlab.cpa import cpa
 from usvlab.errors import ConfigError
 from usvlab.kinematics import course_velocity
 from usvlab.montecarlo import MonteCarloSpec, _wilson, base_scenario, load_spec, run_batch, sample_obstacles
 from usvlab.registry import make_registry
 from usvlab.templates import list_templates
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 SPEC = SCENARIOS / "montecarlo" / "random_encounters.yaml"
 
@@ -73,6 +75,7 @@ def test_wilson_interval():
     assert lo < 0.5 < hi
 
 
+@pytest.mark.slow
 def test_batch_runs_every_policy_on_the_same_samples(tmp_path):
     sp = spec(policies=["pvo", "none"], overrides=["duration=60"])
     outcomes, summary = run_batch(sp, tmp_path, registry=make_registry(), workers=1)
@@ -93,6 +96,7 @@ def test_batch_runs_every_policy_on_the_same_samples(tmp_path):
         assert (tmp_path / "runs" / s / "pvo" / "metrics.json").exists()
 
 
+@pytest.mark.slow
 def test_montecarlo_command(usvlab_cmd, tmp_path):
     p = subprocess.run(
         [

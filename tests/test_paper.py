@@ -4,12 +4,17 @@ Each test states what this implementation does; where that differs from the
 paper, the README's "Reproducing the paper" section explains it with figures.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
 
 import usvlab
-from conftest import SCENARIOS
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+pytestmark = pytest.mark.slow
 
 SCENARIO_NAMES = ["head_on", "overtaking", "crossing", "multi_vessel"]
 D_MIN = 20.0
@@ -86,7 +91,7 @@ def test_multi_vessel_srf_baseline(results):
 
 def test_pvo_compiled_and_reference_closed_loops_agree():
     a = run("multi_vessel", "pvo").trajectory
-    b = run("multi_vessel", "pvo", "components.avoidance.params.use_compiled=false").trajectory
+    b = run("multi_vessel", "pvo", "components.avoidance.params.use_compiled=false", "engine.compiled_rollout=false").trajectory
     pd.testing.assert_series_equal(a["mode"], b["mode"])
     np.testing.assert_allclose(a[["x", "y", "psi"]].to_numpy(), b[["x", "y", "psi"]].to_numpy(), atol=1e-6)
 

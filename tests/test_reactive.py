@@ -1,12 +1,15 @@
 """Reactive traffic: obstacles running their own stacks (the paper's future work)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import usvlab
-from conftest import SCENARIOS
 from usvlab.config import resolve_scenario
 from usvlab.errors import ConfigError
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 RECIPROCAL = SCENARIOS / "examples" / "reciprocal_head_on.yaml"
 
@@ -27,6 +30,7 @@ def test_nested_component_params_are_validated_at_load(crossing_dict):
     assert sc.components.traffic.params["avoidance"]["params"]["gamma"] == 20.0  # defaults spelled out
 
 
+@pytest.mark.slow
 def test_reactive_traffic_without_avoidance_moves_like_constant_velocity(crossing_dict):
     a = usvlab.run(resolve_scenario(crossing_dict)).trajectory
     crossing_dict["components"] = {"traffic": {"kind": "reactive", "params": {"avoidance": {"kind": "none"}}}}
@@ -34,6 +38,7 @@ def test_reactive_traffic_without_avoidance_moves_like_constant_velocity(crossin
     np.testing.assert_allclose(b[["obs.OV.x", "obs.OV.y"]].to_numpy(), a[["obs.OV.x", "obs.OV.y"]].to_numpy(), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_reciprocal_head_on_both_vessels_turn_to_starboard():
     r = usvlab.run(RECIPROCAL)
     df = r.trajectory

@@ -197,14 +197,19 @@ def paper(
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table.
 
+    Writes ``out_dir/<scenario>/`` per scenario (as :func:`compare`) and ``summary.md`` /
+    ``summary.csv``.
+
     Parameters
     ----------
     reading
         ``ned`` (the tables' ``(x, y)`` as north, east), ``enu`` (as east, north) or ``both``;
         see the documentation's "Reproducing the paper".
 
-    Writes ``out_dir/<scenario>/`` per scenario (as :func:`compare`) and ``summary.md`` /
-    ``summary.csv``; returns every outcome and the summary table.
+    Returns
+    -------
+    outcomes, summary
+        Every run's outcome and the summary table.
     """
     from .templates import template_path
 

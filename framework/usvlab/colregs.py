@@ -1,6 +1,6 @@
 """Encounter classification under COLREG rules 13-15 (sectors configurable).
 
-Defaults (``CONVENTIONS.md``):
+Defaults (see the documentation's "Conventions" page):
 
 * head-on: target within ``head_on_bow_deg`` (10 deg) of own bow and the
   course difference within ``180 +- head_on_course_deg`` (10 deg);

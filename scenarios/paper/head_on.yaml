@@ -1,7 +1,7 @@
 # Table 3, head-on encounter (Fig. 14) of Wang, Du & Tao, "A dynamic collision avoidance solution scheme of
 # unmanned surface vessels based on proactive velocity obstacle and set-based guidance".
 # Positions (x, y) of the paper's tables are read as (north, east) m, courses as
-# clockwise from north (see CONVENTIONS in the README). The stack is the paper's:
+# clockwise from north (see docs/conventions.md). The stack is the paper's:
 # Fossen USV (Table 1), LOS, PD controller and the Table 2 design parameters.
 name: head_on
 description: "Table 3, head-on encounter (Fig. 14)"

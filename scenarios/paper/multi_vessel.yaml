@@ -1,7 +1,7 @@
 # Table 4, two obstacle vessels (Figs. 17-18) of Wang, Du & Tao, "A dynamic collision avoidance solution scheme of
 # unmanned surface vessels based on proactive velocity obstacle and set-based guidance".
 # Positions (x, y) of the paper's tables are read as (north, east) m, courses as
-# clockwise from north (see CONVENTIONS in the README). The stack is the paper's:
+# clockwise from north (see docs/conventions.md). The stack is the paper's:
 # Fossen USV (Table 1), LOS, PD controller and the Table 2 design parameters.
 name: multi_vessel
 description: "Table 4, two obstacle vessels (Figs. 17-18)"
