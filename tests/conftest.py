@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import sys
@@ -17,6 +18,19 @@ from usvlab.registry import make_registry
 settings.register_profile("dev", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("ci", parent=settings.get_profile("dev"), derandomize=True, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Tests marked ``example_plugin`` need the example third-party package; skip them, saying why, without it."""
+    if importlib.util.find_spec("usvlab_ilos") is not None:
+        return
+    skip = pytest.mark.skip(
+        reason="the example plugin package usvlab-ilos is not installed (make test installs it: "
+        "pip install -e plugins/usvlab-ilos)"
+    )
+    for item in items:
+        if "example_plugin" in item.keywords:
+            item.add_marker(skip)
 
 
 @pytest.fixture

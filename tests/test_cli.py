@@ -33,6 +33,7 @@ def test_run_writes_outputs_and_collision_is_not_an_error(usvlab_cmd, tmp_path):
     assert config["components"]["controller"]["params"]["K_pu"] == 0.1
 
 
+@pytest.mark.example_plugin
 @pytest.mark.slow
 def test_run_with_third_party_guidance(usvlab_cmd, tmp_path):
     p = usv(usvlab_cmd, "run", CROSSING, "--guidance", "ilos", "--out", tmp_path / "r", "--no-figures")
@@ -60,6 +61,7 @@ def test_bad_inputs_exit_nonzero_without_traceback(usvlab_cmd, tmp_path):
         assert "Traceback" not in p.stderr
 
 
+@pytest.mark.example_plugin
 def test_compose_mixes_components_and_validates(usvlab_cmd, tmp_path):
     out = tmp_path / "mixed.yaml"
     p = usv(
@@ -98,6 +100,7 @@ def test_compose_mixes_components_and_validates(usvlab_cmd, tmp_path):
     assert bad.returncode != 0 and "Did you mean 'paper/head_on'" in bad.stderr
 
 
+@pytest.mark.example_plugin
 def test_plugins_json_lists_components_with_params(usvlab_cmd):
     p = usv(usvlab_cmd, "plugins", "--json")
     assert p.returncode == 0, p.stderr

@@ -12,6 +12,7 @@ from usvlab.registry import make_registry
 from usvlab_los import LOS
 
 
+@pytest.mark.example_plugin
 @pytest.mark.slow
 def test_every_registered_component_conforms(shared_registry):
     results = check_all(shared_registry)
@@ -72,6 +73,7 @@ def test_policy_ignoring_the_command_is_caught(bad_registry):
     assert problems == ["with no obstacle the guidance's (u_d, psi_d) must pass through"]
 
 
+@pytest.mark.example_plugin
 @pytest.mark.slow
 def test_check_command(usvlab_cmd):
     p = subprocess.run([*usvlab_cmd, "check", "avoidance/pvo", "guidance/ilos"], capture_output=True, text=True, timeout=300)

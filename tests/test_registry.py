@@ -1,6 +1,5 @@
 """Plugin loading through entry points, registration contract, env switches."""
 
-import importlib.util
 import subprocess
 
 import pytest
@@ -10,8 +9,6 @@ import usvlab
 from usvlab import ComponentParams, GuidanceCommand, GuidanceLaw
 from usvlab.errors import UnknownComponentError
 from usvlab.registry import PluginError, make_registry
-
-EXAMPLE = importlib.util.find_spec("usvlab_ilos") is not None
 
 BUILTINS = {
     "plant": {"fossen3dof"},
@@ -31,7 +28,7 @@ def test_builtins_come_from_entry_points(registry):
     assert registry.plugin_manager.get_plugin("fossen") is not None
 
 
-@pytest.mark.skipif(not EXAMPLE, reason="the example plugin package usvlab-ilos is not installed (make test installs it)")
+@pytest.mark.example_plugin
 def test_example_third_party_plugin_is_discovered_through_its_entry_point(registry):
     info = registry.info("guidance", "ilos")
     assert info.package == "usvlab-ilos"
@@ -44,7 +41,7 @@ def test_unknown_name_suggests(registry):
         registry.get("plant", "fosen3dof")
 
 
-@pytest.mark.skipif(not EXAMPLE, reason="the example plugin package usvlab-ilos is not installed (make test installs it)")
+@pytest.mark.example_plugin
 def test_disabling_autoload_drops_third_party_plugins_only(monkeypatch):
     monkeypatch.setenv("USVLAB_DISABLE_PLUGIN_AUTOLOAD", "1")
     reg = make_registry()
@@ -55,7 +52,7 @@ def test_disabling_autoload_drops_third_party_plugins_only(monkeypatch):
     assert "ilos" in make_registry().names("guidance")
 
 
-@pytest.mark.skipif(not EXAMPLE, reason="the example plugin package usvlab-ilos is not installed (make test installs it)")
+@pytest.mark.example_plugin
 def test_blocked_plugins_are_not_loaded(monkeypatch):
     monkeypatch.setenv("USVLAB_BLOCK_PLUGINS", "ilos, pd")
     reg = make_registry()
