@@ -42,8 +42,9 @@ def test_reactive_traffic_without_avoidance_moves_like_constant_velocity(crossin
 def test_reciprocal_head_on_both_vessels_turn_to_starboard():
     r = usvlab.run(RECIPROCAL)
     df = r.trajectory
-    assert not r.metrics.collided and r.metrics.min_distance > 0.95 * 20.0
+    assert not r.metrics.collided and r.metrics.min_distance >= 20.0
     assert df["cross_track_error"].max() > 5.0  # own ship to starboard (east) of its path
     assert df["obs.OV.y"].min() < 100.0 - 5.0  # the OV, heading south, moved to its starboard (west)
-    # the own ship has to deviate less than against a non-reactive OV (paper head-on: about 20 m)
-    assert df["cross_track_error"].abs().max() < 15.0
+    # both give way, so the own ship deviates much less than against an OV that keeps its course
+    alone = usvlab.run(SCENARIOS / "paper" / "head_on.yaml").metrics
+    assert df["cross_track_error"].abs().max() < 0.6 * alone.max_cross_track_error

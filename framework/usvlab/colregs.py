@@ -75,3 +75,57 @@ def classify(
     ahead = (bearing_a <= s.head_on_bow_deg) | (bearing_a >= 360.0 - s.head_on_bow_deg)
     out = np.where(ahead & (course_diff >= 180.0 - s.head_on_course_deg), Encounter.HEAD_ON, out)
     return out.astype(np.int8)
+
+
+class Role(enum.Enum):
+    """The own ship's responsibility towards a target under rules 13-17."""
+
+    GIVE_WAY = "give_way"  # head-on (rule 14) and crossing with the target to starboard (rule 15)
+    STAND_ON = "stand_on"  # crossing with the target to port (rule 17)
+    OVERTAKING = "overtaking"  # the own ship overtakes: keep out of the way (rule 13)
+    OVERTAKEN = "overtaken"  # the own ship is overtaken: stand on (rules 13, 17)
+
+
+ROLE_OF: dict[Encounter, Role] = {
+    Encounter.HEAD_ON: Role.GIVE_WAY,
+    Encounter.CROSSING_GIVE_WAY: Role.GIVE_WAY,
+    Encounter.CROSSING_STAND_ON: Role.STAND_ON,
+    Encounter.OVERTAKING: Role.OVERTAKING,
+    Encounter.OVERTAKEN: Role.OVERTAKEN,
+}
+
+
+def role_of(code: int) -> Role:
+    """The own ship's role in encounter ``code`` (an :class:`Encounter` value)."""
+    return ROLE_OF[Encounter(int(code))]
+
+
+class StandOnTrigger(BaseModel):
+    """When a stand-on vessel may act (rule 17(a)(ii)): the give-way vessel evidently does not.
+
+    With traffic that keeps its velocity the give-way vessel never acts, so this trigger decides
+    when the own ship, as stand-on vessel, takes action of its own: once the closest approach
+    of the present velocities is below ``d_min`` and either comes within ``tcpa`` seconds or the
+    range is within ``range``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    tcpa: float = Field(25.0, gt=0, description="act when the closest approach is this near in time, s")
+    range: float = Field(80.0, gt=0, description="act when the target is this near, m")
+
+
+def stand_on_may_act(
+    trigger: StandOnTrigger, p_a: ArrayLike, v_a: ArrayLike, p_b: ArrayLike, v_b: ArrayLike, d_min: float
+) -> NDArray[np.bool_]:
+    """Per target ``(m,)``: the stand-on vessel at ``p_a`` with velocity ``v_a`` may now act (see :class:`StandOnTrigger`).
+
+    Positions ``[north, east]`` (m) and NED velocities (m/s): ``p_a``, ``v_a`` of shape ``(2,)``,
+    ``p_b``, ``v_b`` of shape ``(m, 2)``.
+    """
+    from .cpa import cpa
+
+    p_b = np.atleast_2d(np.asarray(p_b, dtype=float))
+    t, d = cpa(np.asarray(p_a, dtype=float)[None, :], np.asarray(v_a, dtype=float)[None, :], p_b, np.atleast_2d(v_b))
+    rng = np.hypot(p_b[:, 0] - float(np.asarray(p_a)[0]), p_b[:, 1] - float(np.asarray(p_a)[1]))
+    return np.asarray((d < d_min) & (((t >= 0.0) & (t <= trigger.tcpa)) | (rng <= trigger.range)))

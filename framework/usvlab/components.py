@@ -551,6 +551,9 @@ class AvoidanceDecision:
         Feed-forward yaw rate (rad/s).
     target
         Optionally, the obstacle the decision is about (recorded as ``avoidance_target``).
+    searched
+        The decision comes from a full search (recorded as ``searched``; counted by the metric
+        ``searches``), not from keeping an earlier decision or passing the command through.
     """
 
     speed: float
@@ -558,6 +561,7 @@ class AvoidanceDecision:
     mode: str
     yaw_rate: float = 0.0
     target: str | None = None
+    searched: bool = False
 
 
 class AvoidancePolicy(Component):

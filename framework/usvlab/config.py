@@ -225,6 +225,9 @@ class EvaluationSpec(_Model):
     xte_settle_threshold: float = Field(
         2.0, gt=0.0, description="m; cross-track error considered back on the path after an encounter"
     )
+    t_max: float = Field(
+        50.0, gt=0.0, description="s; horizon of the collision-risk test (eq. 5) that dates each obstacle's encounter"
+    )
 
 
 class Scenario(_Model):

@@ -46,6 +46,7 @@ class Recorder:
         self.waypoint = np.zeros(n_rows, dtype=np.int32)
         self.goal_reached = np.zeros(n_rows, dtype=bool)
         self.avoiding = np.zeros(n_rows, dtype=bool)
+        self.searched = np.zeros(n_rows, dtype=bool)
         self.modes = np.empty(n_rows, dtype=object)
         self.targets = np.full(n_rows, "", dtype=object)
         self.n = 0
@@ -70,6 +71,7 @@ class Recorder:
         self.waypoint[k] = vessel.guidance.active_leg
         self.goal_reached[k] = vessel.guidance.finished
         self.avoiding[k] = vessel.avoiding
+        self.searched[k] = decision.searched
         self.modes[k] = decision.mode
         if decision.target is not None:
             self.targets[k] = decision.target
@@ -90,6 +92,7 @@ class Recorder:
         cats = list(dict.fromkeys([*mode_categories, *self.modes[:n]]))
         cols["mode"] = pd.Categorical(self.modes[:n], categories=cats)
         cols["avoiding"] = self.avoiding[:n]
+        cols["searched"] = self.searched[:n]
         cols["avoidance_target"] = pd.Categorical(self.targets[:n])
         cols["waypoint"] = self.waypoint[:n]
         cols["goal_reached"] = self.goal_reached[:n]

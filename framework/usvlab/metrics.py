@@ -41,6 +41,22 @@ Definitions (all in SI units, angles in rad unless the name says otherwise):
     Time from the last avoidance step until ``|e|`` stays below
     ``evaluation.xte_settle_threshold`` for the rest of the run (s; ``None``
     if it never settles or never avoided).
+``searches``
+    Number of decisions that came from a full search (the trajectory's ``searched`` column).
+``mode_switches``
+    Number of steps at which the policy's mode differs from the step before.
+``command_reversals``
+    Sign changes of the commanded heading rate per minute of simulated time (steps whose
+    change of ``psi_d`` is within ``evaluation.alteration_tolerance_deg`` are skipped): a
+    measure of chatter.
+``command_chatter``
+    Steps at which the commanded heading or speed returns, one step later, to the value it
+    had one step before (``A, B, A`` at the sampling rate).
+``encounters``
+    Per obstacle, the encounter type and the own ship's role (``give_way``, ``stand_on``,
+    ``overtaking``, ``overtaken``) at the first step with a collision risk by eq. (5) on the
+    present velocities (``evaluation.t_max``, ``evaluation.d_min``), or at the start if there
+    never is one; ``at`` is that time (s).
 """
 
 from __future__ import annotations
@@ -50,8 +66,9 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
+from .colregs import Encounter
 from .config import Scenario
 from .engine import obstacle_column
 from .kinematics import wrap_angle
@@ -83,6 +100,11 @@ class Metrics(BaseModel):
     time_in_avoidance: float
     max_cross_track_error_after_avoidance: float | None
     path_recovery_time: float | None
+    searches: int = 0
+    mode_switches: int = 0
+    command_reversals: float = 0.0
+    command_chatter: int = 0
+    encounters: dict[str, dict[str, Any]] = Field(default_factory=dict)
     sim_time: float
     wall_time: float
 
@@ -112,6 +134,38 @@ def course_alterations(psi_d: np.ndarray, avoiding: np.ndarray, tolerance: float
     return np.asarray(sizes)
 
 
+def chatter(values: np.ndarray) -> int:
+    """Steps ``k`` with ``values[k] != values[k-1]`` and ``values[k+1] == values[k-1]`` (an ``A, B, A`` pattern)."""
+    if len(values) < 3:
+        return 0
+    a, b, c = values[:-2], values[1:-1], values[2:]
+    return int(np.count_nonzero((b != a) & (c == a)))
+
+
+def encounters(scenario: Scenario, df: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Encounter type and own role per obstacle at its first collision risk (see the module docstring)."""
+    from .colregs import classify, role_of
+    from .cpa import collision_risk, cpa
+    from .kinematics import course_velocity, ned_velocity
+
+    if not scenario.obstacles:
+        return {}
+    ev = scenario.evaluation
+    eta = df[["x", "y", "psi"]].to_numpy()
+    v_own = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
+    out: dict[str, dict[str, Any]] = {}
+    for o in scenario.obstacles:
+        p_b = df[[obstacle_column(o.name, "x"), obstacle_column(o.name, "y")]].to_numpy()
+        course = df[obstacle_column(o.name, "course")].to_numpy()
+        v_b = course_velocity(df[obstacle_column(o.name, "speed")].to_numpy(), course)
+        t_cpa, d_cpa = cpa(eta[:, :2], v_own, p_b, v_b)
+        risk = collision_risk(t_cpa, d_cpa, ev.t_max, ev.d_min)
+        k = int(np.argmax(risk)) if risk.any() else 0
+        code = int(classify(eta[k, :2], float(eta[k, 2]), v_own[k], p_b[k : k + 1], course[k : k + 1], v_b[k : k + 1])[0])
+        out[o.name] = {"type": Encounter(code).label, "role": role_of(code).value, "at": float(df["t"].iloc[k])}
+    return out
+
+
 def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> Metrics:
     """Metrics of a run from its trajectory table ``df`` (layout of :mod:`usvlab.engine`)."""
     ev = scenario.evaluation
@@ -136,7 +190,9 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
     path_length = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
 
     avoiding = df["avoiding"].to_numpy(dtype=bool)
-    sizes = course_alterations(df["psi_d"].to_numpy(), avoiding, math.radians(ev.alteration_tolerance_deg))
+    # the command before the first step is the guidance's, so an avoidance from t = 0 has its onset counted
+    psi_cmd = np.concatenate([df["guidance_psi_d"].to_numpy()[:1], df["psi_d"].to_numpy()])
+    sizes = course_alterations(psi_cmd, np.concatenate([[False], avoiding]), math.radians(ev.alteration_tolerance_deg))
     small = sizes < math.radians(ev.small_alteration_deg)
     tv = float(np.sum(np.abs(wrap_angle(np.diff(df["psi"].to_numpy()))))) if len(df) > 1 else 0.0
 
@@ -152,6 +208,10 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
                 recovery = 0.0
             elif above[-1] < len(tail) - 1:
                 recovery = float(t[last + 1 + above[-1] + 1] - t[last])
+    d_psi = wrap_angle(np.diff(df["psi_d"].to_numpy()))
+    moving = d_psi[np.abs(d_psi) > math.radians(ev.alteration_tolerance_deg)]
+    reversals = int(np.count_nonzero(np.diff(np.sign(moving)) != 0)) if len(moving) > 1 else 0
+    minutes = max(float(t[-1] - t[0]), dt) / 60.0
     return Metrics(
         scenario=scenario.name,
         avoidance=scenario.components.avoidance.kind,
@@ -173,6 +233,11 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
         time_in_avoidance=float(avoiding.sum() * dt),
         max_cross_track_error_after_avoidance=_opt(after_max),
         path_recovery_time=_opt(recovery),
+        searches=int(df["searched"].sum()) if "searched" in df else 0,
+        mode_switches=int((df["mode"].astype(str).to_numpy()[1:] != df["mode"].astype(str).to_numpy()[:-1]).sum()),
+        command_reversals=reversals / minutes,
+        command_chatter=chatter(df["psi_d"].to_numpy()) + chatter(df["u_d"].to_numpy()),
+        encounters=encounters(scenario, df),
         sim_time=float(t[-1]),
         wall_time=float(wall_time),
     )

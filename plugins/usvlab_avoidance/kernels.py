@@ -62,6 +62,37 @@ def screen_candidates(
 
 
 @numba.njit(cache=True, nogil=True)
+def _risk_per_obstacle(
+    p_i: Array, v_i: Array, t_i: float, p_b: Array, v_b: Array, d_min: float, t_max: float, risk_out: BoolArray
+) -> None:
+    """Eqs. (14)-(15) for one predicted state, per obstacle (the rule of :func:`screen_candidates`)."""
+    eps2 = EPS_SPEED * EPS_SPEED
+    for j in range(p_b.shape[0]):
+        dx, dy = p_b[j, 0] + v_b[j, 0] * t_i - p_i[0], p_b[j, 1] + v_b[j, 1] * t_i - p_i[1]
+        wx, wy = v_i[0] - v_b[j, 0], v_i[1] - v_b[j, 1]
+        w2 = wx * wx + wy * wy
+        t = (dx * wx + dy * wy) / w2 if w2 > eps2 else 0.0
+        d = math.hypot(wx * t - dx, wy * t - dy)
+        risk_out[j] = math.hypot(dx, dy) <= d_min or (t >= 0.0 and t <= t_max and d <= d_min)
+
+
+def risk_per_obstacle(p_i: Array, v_i: Array, t_i: float, p_b: Array, v_b: Array, d_min: float, t_max: float) -> BoolArray:
+    """Wrapper: boolean ``(m,)`` for one predicted position ``(2,)`` and velocity ``(2,)`` at ``t_i`` (s)."""
+    out = np.empty(len(p_b), dtype=np.bool_)
+    _risk_per_obstacle(
+        np.ascontiguousarray(p_i, dtype=float),
+        np.ascontiguousarray(v_i, dtype=float),
+        float(t_i),
+        np.ascontiguousarray(p_b, dtype=float),
+        np.ascontiguousarray(v_b, dtype=float),
+        float(d_min),
+        float(t_max),
+        out,
+    )
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def outside_tvo(
     p_a: Array, v: Array, p_b: Array, v_b: Array, radius: float, horizon: float, restricted: BoolArray, free_out: BoolArray
 ) -> None:

@@ -47,7 +47,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from usvlab import Array, AvoidanceContext, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
-from usvlab.colregs import Encounter, EncounterSectors, classify
+from usvlab.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
 from usvlab.kinematics import ned_velocity, wrap_angle
 
 
@@ -71,8 +71,8 @@ class SBGSRF(AvoidancePolicy):
     """Set-based guidance with safe-radius following (Moe and Pettersen 2016); see the module docstring."""
 
     kind: ClassVar[str] = "sbg_srf"
-    modes: ClassVar[tuple[str, ...]] = ("path_following", "collision_avoidance")
-    passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following"})
+    modes: ClassVar[tuple[str, ...]] = ("path_following", "standing_on", "collision_avoidance")
+    passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following", "standing_on"})
 
     class Params(ComponentParams):
         safe_radius: float = Field(20.0, gt=0, description="r0, the radius kept around the obstacle, m (default d_min)")
@@ -87,6 +87,12 @@ class SBGSRF(AvoidancePolicy):
             "overtaken; 'nearest' always the nearer side; 'starboard'/'port' the manoeuvre side fixed",
         )
         sectors: EncounterSectors = Field(default_factory=EncounterSectors, description="encounter classification sectors")
+        colreg_duties: Literal["rules", "paper"] = Field(
+            "rules",
+            description="rules: as stand-on vessel (crossing from port, being overtaken) do not switch to collision "
+            "avoidance before the stand-on trigger fires (rule 17); paper: switch by distance alone",
+        )
+        stand_on: StandOnTrigger = Field(default_factory=StandOnTrigger, description="when a stand-on vessel may act")
 
         @model_validator(mode="after")
         def _radii(self) -> SBGSRF.Params:
@@ -101,6 +107,8 @@ class SBGSRF(AvoidancePolicy):
         super().reset(context)
         self.target: str | None = None
         self.lam = -1.0
+        self._encounters: dict[str, int] = {}
+        self._may_act: set[str] = set()
 
     def _heading(self, rho: float, phi: float, U: float, beta: float, v0: float, lam: float) -> float:
         """``psi_oa`` of the circle-following LOS (module docstring) for the obstacle at bearing ``phi``."""
@@ -131,6 +139,8 @@ class SBGSRF(AvoidancePolicy):
         if self.target is None:
             if not (rho <= sigma_min and sigma_dot_pf < 0.0):
                 return pf
+            if p.colreg_duties == "rules" and not self._may_switch(j, eta, nu, obstacles):
+                return self.passes_through(command, "standing_on")
             self._switch(j, eta, nu, obstacles, rho, n_hat, U, beta, psi_los)
         else:
             if rho > p.switching_radius or sigma_dot_pf >= 0.0:
@@ -141,6 +151,35 @@ class SBGSRF(AvoidancePolicy):
         phi = math.atan2(n_hat[1], n_hat[0])
         v0 = float(obstacles.velocity[j] @ n_hat)
         return AvoidanceDecision(u_d, self._heading(rho, phi, U, beta, v0, self.lam), "collision_avoidance", target=self.target)
+
+    def _may_switch(self, j: int, eta: Array, nu: Array, obstacles: Obstacles) -> bool:
+        """Rule 17: towards a vessel that must give way (crossing from port, overtaking the own ship) stand on
+        until the stand-on trigger fires; the encounter is classified when the obstacle is first seen."""
+        name = obstacles.names[j]
+        v_a = ned_velocity(eta, nu)
+        if name not in self._encounters:
+            self._encounters[name] = int(
+                classify(
+                    eta[:2],
+                    eta[2],
+                    v_a,
+                    obstacles.position[j : j + 1],
+                    obstacles.course[j : j + 1],
+                    obstacles.velocity[j : j + 1],
+                    self.params.sectors,
+                )[0]
+            )
+        if role_of(self._encounters[name]) not in (Role.STAND_ON, Role.OVERTAKEN) or name in self._may_act:
+            return True
+        d_min = self.params.safe_radius
+        if bool(
+            stand_on_may_act(
+                self.params.stand_on, eta[:2], v_a, obstacles.position[j : j + 1], obstacles.velocity[j : j + 1], d_min
+            )[0]
+        ):
+            self._may_act.add(name)
+            return True
+        return False
 
     def _switch(
         self, j: int, eta: Array, nu: Array, obstacles: Obstacles, rho: float, n_hat: Array, U: float, beta: float, psi_los: float
