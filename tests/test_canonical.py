@@ -104,7 +104,17 @@ def test_stand_on_vessel_keeps_course_then_does_not_turn_to_port(pvo, name):
     k, *_ = at_cpa(r, "T1")
     decisions = df.iloc[:k][df.iloc[:k]["searched"]]
     assert len(decisions) >= 1
-    assert (np.degrees(usvlab.wrap_angle(decisions["psi_d"] - decisions["psi"])) > -1.0).all()  # rule 17(c): not to port
+    port_turn = np.asarray(np.degrees(usvlab.wrap_angle(decisions["psi_d"] - decisions["psi"])) < -1.0)
+    bearing = np.degrees(
+        np.mod(
+            np.arctan2(decisions["obs.T1.y"] - decisions["y"], decisions["obs.T1.x"] - decisions["x"]) - decisions["psi"],
+            2 * np.pi,
+        )
+    )
+    in_stern_sector = np.asarray((bearing >= 112.5) & (bearing <= 247.5))
+    # rule 17(c): no alteration to port for the vessel on the port side, until it is well abaft the beam
+    assert not port_turn[0]
+    assert (~port_turn | in_stern_sector).all()
 
 
 def test_overtaking_keeps_out_of_the_way_until_past_and_clear(pvo):

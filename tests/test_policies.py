@@ -236,3 +236,34 @@ def test_srf_switches_only_inside_the_switching_radius(shared_registry):
     obs = obstacles([[-30.0, 0.0]], [[-3.0, 0.0]])
     d = pol.decide(0.0, np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0]), obs, command(4.0, 0.0))
     assert d.mode == "path_following"
+
+
+def test_colreg_constraints_are_relaxed_in_the_documented_order(shared_registry):
+    """Precedence: the rule-8 minimum, the side constraints, then everything but the VOs, safety first (rule 2(b))."""
+    pol = make(shared_registry, "pvo")
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([5.0, 0.0, 0.0])
+    obs = Obstacles(("A",), np.array([[200.0, 0.0]]), np.array([[-5.0, 0.0]]), np.array([8.0]))  # head-on: give way
+    restricted, no_port = np.array([True]), np.array([True])
+    free = pol._search(eta, nu, obs, command(5.0, 0.0), restricted, no_port, True)
+    assert free.mode == "avoiding" and math.degrees(free.heading) >= 30.0 - 1e-9  # all constraints hold
+    port_only = pol.grid_offsets < -1e-9
+
+    pol.free_velocities = lambda p_a, v, o, side: port_only.copy()  # pretend every starboard velocity is in a VO
+    relaxed = pol._search(eta, nu, obs, command(5.0, 0.0), restricted, no_port, True)
+    assert relaxed.mode == "avoiding" and relaxed.heading < 0.0  # the side constraints gave way to safety
+
+
+def test_give_way_duty_takes_precedence_over_standing_on():
+    """Head-on target (give way) and a crossing target from port (stand on): act for the first at once, to starboard."""
+    from pathlib import Path
+
+    import usvlab
+
+    path = Path(__file__).resolve().parents[1] / "scenarios" / "canonical" / "head_on__stand_on_090.yaml"
+    r = usvlab.run(path)
+    m, df = r.metrics, r.trajectory
+    assert m.avoidance_onset_time == 0.0
+    assert {e["role"] for e in m.encounters.values()} == {"give_way", "stand_on"}
+    decisions = df[df["searched"]]
+    assert math.degrees(decisions["psi_d"].iloc[0]) >= 30.0 - 1e-6
+    assert (np.degrees(wrap_angle(decisions["psi_d"] - decisions["psi"])) > -1.0).all()

@@ -245,6 +245,21 @@ def paper(
 
 @app.command()
 @handle_errors
+def ablation(
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/ablation"),
+    workers: WorkersOpt = 0,
+) -> None:
+    """Decision ablation: paper-literal vs persistent decisions vs defaults for vo and pvo, and sbg_srf,
+    on the paper's scenarios and the canonical suite; one summary table."""
+    from . import api
+
+    summary = api.ablation(out, workers=_workers(workers))
+    typer.echo(summary.to_markdown(index=False, floatfmt=".2f"))
+    typer.echo(f"outputs in {out}")
+
+
+@app.command()
+@handle_errors
 def montecarlo(
     spec: Annotated[Path, typer.Argument(help="Monte-Carlo spec file (see scenarios/montecarlo/)")],
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/montecarlo/<name>)")] = None,

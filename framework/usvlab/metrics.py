@@ -193,7 +193,7 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
     # the command before the first step is the guidance's, so an avoidance from t = 0 has its onset counted
     psi_cmd = np.concatenate([df["guidance_psi_d"].to_numpy()[:1], df["psi_d"].to_numpy()])
     sizes = course_alterations(psi_cmd, np.concatenate([[False], avoiding]), math.radians(ev.alteration_tolerance_deg))
-    small = sizes < math.radians(ev.small_alteration_deg)
+    small = sizes < math.radians(ev.small_alteration_deg) - 1e-9  # an alteration of exactly the threshold is not small
     tv = float(np.sum(np.abs(wrap_angle(np.diff(df["psi"].to_numpy()))))) if len(df) > 1 else 0.0
 
     onset = float(t[np.argmax(avoiding)]) if avoiding.any() else None

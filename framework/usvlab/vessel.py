@@ -145,7 +145,7 @@ class ClosedLoopVessel:
         self.plant, self.guidance, self.avoidance, self.controller = plant, guidance, avoidance, controller
         self.integrate = context.integrate
         self.dt = context.dt
-        self._limits = np.array([limits.max_speed, limits.max_speed, limits.max_yaw_rate])
+        self._limits = (float(limits.max_speed), float(limits.max_speed), float(limits.max_yaw_rate))
         self._limit_text = (
             f"|u|,|v| <= {limits.max_speed} m/s, |r| <= {limits.max_yaw_rate} rad/s (engine.max_speed, engine.max_yaw_rate)"
         )
@@ -234,7 +234,7 @@ class ClosedLoopVessel:
                 time=t,
                 component=n["controller"],
             )
-        if not np.isfinite(tau).all():
+        if not all(map(math.isfinite, tau[0].tolist())):
             raise SimulationError(f"control force tau is not finite ({tau[0].tolist()})", time=t, component=n["controller"])
         self.command, self.decision, self.tau = cmd, decision, tau
 
@@ -243,15 +243,13 @@ class ClosedLoopVessel:
         name = self._names["plant"]
         eta, nu = call(name, t, self.integrate, self._eta, self._nu, self.tau, self.dt)
         t1 = t + self.dt
-        if not (np.isfinite(eta).all() and np.isfinite(nu).all()):
-            raise SimulationError(
-                f"state became non-finite (eta={eta[0].tolist()}, nu={nu[0].tolist()})", time=t1, component=name
-            )
-        if (np.abs(nu[0]) > self._limits).any():
-            raise SimulationError(
-                f"state diverged: nu = {nu[0].tolist()} exceeds the limits {self._limit_text}", time=t1, component=name
-            )
-        eta[0, 2] = wrap_angle(float(eta[0, 2]))
+        ev, nv = eta[0].tolist(), nu[0].tolist()
+        if not all(map(math.isfinite, ev + nv)):
+            raise SimulationError(f"state became non-finite (eta={ev}, nu={nv})", time=t1, component=name)
+        speed_limit, yaw_limit = self._limits[0], self._limits[2]
+        if abs(nv[0]) > speed_limit or abs(nv[1]) > speed_limit or abs(nv[2]) > yaw_limit:
+            raise SimulationError(f"state diverged: nu = {nv} exceeds the limits {self._limit_text}", time=t1, component=name)
+        eta[0, 2] = wrap_angle(ev[2])
         self._eta, self._nu = eta, nu
 
 

@@ -94,18 +94,19 @@ def risk_per_obstacle(p_i: Array, v_i: Array, t_i: float, p_b: Array, v_b: Array
 
 @numba.njit(cache=True, nogil=True)
 def outside_tvo(
-    p_a: Array, v: Array, p_b: Array, v_b: Array, radius: float, horizon: float, restricted: BoolArray, free_out: BoolArray
+    p_a: Array, v: Array, p_b: Array, v_b: Array, radii: Array, horizon: float, restricted: BoolArray, free_out: BoolArray
 ) -> None:
     """Candidates outside the (truncated) TVO and, for ``restricted`` obstacles, not in ``V2``.
 
-    Same rules as :func:`usvlab.velocity_obstacle.in_velocity_obstacle` and
-    :func:`usvlab.velocity_obstacle.partition`.
+    ``radii`` ``(m,)`` is ``r_A + r_B`` per obstacle.  Same rules as
+    :func:`usvlab_avoidance.velocity_obstacle.in_velocity_obstacle` and
+    :func:`usvlab_avoidance.velocity_obstacle.partition`.
     """
     n, m = v.shape[0], p_b.shape[0]
     eps2 = EPS_SPEED * EPS_SPEED
     finite = horizon < math.inf
     for j in range(m):
-        if math.hypot(p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1]) < radius:
+        if math.hypot(p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1]) < radii[j]:
             free_out[:] = False  # inside a position obstacle: every velocity is in the TVO
             return
     for i in range(n):
@@ -117,6 +118,7 @@ def outside_tvo(
             along = dx * wx + dy * wy
             t = along / w2 if w2 > eps2 else 0.0
             d = math.hypot(wx * t - dx, wy * t - dy)
+            radius = radii[j]
             hit = t > 0.0 and d < radius
             if hit and finite and t > horizon:
                 hit = math.hypot(wx * horizon - dx, wy * horizon - dy) < radius
@@ -148,16 +150,16 @@ def screen(p_i: Array, v_i: Array, t_i: Array, p_b: Array, v_b: Array, d_min: fl
 
 
 def free_velocities(
-    p_a: Array, v: Array, p_b: Array, v_b: Array, radius: float, horizon: float, restricted: np.ndarray
+    p_a: Array, v: Array, p_b: Array, v_b: Array, radius: float | Array, horizon: float, restricted: np.ndarray
 ) -> BoolArray:
-    """Wrapper: boolean ``(n,)``, True outside the TVO and COLREG-compliant."""
+    """Wrapper: boolean ``(n,)``, True outside the TVO and COLREG-compliant; ``radius`` scalar or ``(m,)``."""
     out = np.empty(len(v), dtype=np.bool_)
     outside_tvo(
         np.ascontiguousarray(p_a, dtype=float),
         np.ascontiguousarray(v, dtype=float),
         np.ascontiguousarray(p_b, dtype=float),
         np.ascontiguousarray(v_b, dtype=float),
-        float(radius),
+        np.ascontiguousarray(np.broadcast_to(np.asarray(radius, dtype=float), (len(p_b),))),
         float(horizon),
         np.ascontiguousarray(restricted, dtype=np.bool_),
         out,

@@ -152,6 +152,14 @@ class SearchParams(ComponentParams):
         "read literally)",
     )
     min_decision_period: float = Field(0.0, ge=0, description="a kept decision is searched again at most this often, s")
+    review_period: float | None = Field(
+        20.0,
+        gt=0,
+        description="while the guidance's command stays at risk, search again this often and take the new decision "
+        "if it is cheaper than the kept one by review_gain (lets go of a course that no longer leads anywhere), s; "
+        "None: never",
+    )
+    review_gain: float = Field(2.0, ge=0, description="cost improvement (eq. 16, configured scale) a review needs to switch")
     handback: Literal["clear", "immediate"] = Field(
         "clear",
         description="back to the path once the command is free of risk for handback_hold and the avoided obstacles "
@@ -178,6 +186,11 @@ class SearchParams(ComponentParams):
     )
     stand_on: StandOnTrigger = Field(
         default_factory=StandOnTrigger, description="when a stand-on vessel may act (rule 17(a)(ii))"
+    )
+    hold_inside_domain: bool = Field(
+        False,
+        description="inside an obstacle's disc r_A + r_B, take its VO as the velocities that close in further; "
+        "False (default): every velocity is in it (the geometric definition), the escape rule applies",
     )
     escape_horizon: float | None = Field(
         10.0,
@@ -213,6 +226,7 @@ class SearchParams(ComponentParams):
             "cost_scale": "paper",
             "safety_margin": 0.0,
             "escape_horizon": None,
+            "review_period": None,
         }
 
 
@@ -400,12 +414,30 @@ class _VelocitySearch(AvoidancePolicy):
         if not p.colregs:
             restricted[:] = False
         keep = not ep.first and p.decision == "persistent"
+        review = False
         if keep and (self._still_valid(eta, nu, obstacles, ep, restricted) or t - ep.searched_at < p.min_decision_period - 1e-9):
-            return AvoidanceDecision(ep.speed, ep.heading, "avoiding")
-        no_port = self._no_port_turn(eta, obstacles, codes, acting) if self._rules and p.colregs else np.zeros(len(names), bool)
+            review = p.review_period is not None and threat.any() and t - ep.searched_at >= p.review_period - 1e-9
+            if not review:
+                return AvoidanceDecision(ep.speed, ep.heading, "avoiding")
         sides = np.array([self._sides.get(n, 0) for n in names], dtype=np.int8) if self._rules else None
         first_action = self._rules and any(th and n not in self._acted for n, th in zip(names, threat))
+        # the direction of the alteration (rules 14, 15, 17(c)) is asked of the action and its corrections; a
+        # review that lets go of a course leading nowhere (back towards the path) may turn to port for a vessel
+        # once it is in the own stern sector (more than 22.5 deg abaft the beam), keeping the side of passing
+        no_port = np.zeros(len(names), bool)
+        if self._rules and p.colregs:
+            no_port = self._no_port_turn(eta, obstacles, codes, acting)
+            if review:
+                no_port &= ~self._in_stern_sector(eta, obstacles)
         decision = self._search(eta, nu, obstacles, command, restricted, no_port, first_action, sides)
+        if review:  # a valid decision is replaced only by a clearly cheaper one (eq. 16 at the present command)
+            kept, new = (
+                self._base_cost(ep.speed, ep.heading, u_d, psi_d),
+                self._base_cost(decision.speed, decision.heading, u_d, psi_d),
+            )
+            if decision.mode != "avoiding" or new + p.review_gain > kept:
+                ep.searched_at = t
+                return AvoidanceDecision(ep.speed, ep.heading, "avoiding", searched=True)
         ep.speed, ep.heading, ep.searched_at, ep.first = decision.speed, decision.heading, t, False
         self._acted |= ep.threats
         if self._rules and decision.mode == "avoiding":
@@ -455,6 +487,14 @@ class _VelocitySearch(AvoidancePolicy):
                 self._acting.discard(n)
                 self._sides.pop(n, None)
                 self._acted.discard(n)
+
+    def _in_stern_sector(self, eta: Array, obstacles: Obstacles) -> np.ndarray:
+        """Per obstacle: seen more than 22.5 deg abaft the own beam (the sectors' stern sector)."""
+        from usvlab.kinematics import relative_bearing
+
+        bearing = np.degrees(np.atleast_1d(relative_bearing(eta[:2], eta[2], obstacles.position)))
+        lo = self.params.sectors.stern_sector_deg
+        return np.asarray((bearing >= lo) & (bearing <= 360.0 - lo))
 
     @staticmethod
     def _opening(eta: Array, v_own: Array, obstacles: Obstacles) -> np.ndarray:
@@ -512,6 +552,13 @@ class _VelocitySearch(AvoidancePolicy):
         dist = np.hypot(p_i[0, 0] - p_obs[:, 0], p_i[0, 1] - p_obs[:, 1])
         t_cpa, d_cpa = cpa(p_i[0][None, :], v_i[0][None, :], p_obs, obstacles.velocity)
         return np.asarray((dist <= d_min) | collision_risk(t_cpa, d_cpa, t_max, d_min))
+
+    def _base_cost(self, speed: float, heading: float, u_d: float, psi_d: float) -> float:
+        """The first two terms of eq. (16) for one velocity (on the configured scale)."""
+        p = self.params
+        return float(
+            p.alpha * ((speed - u_d) / self._speed_scale) ** 2 + p.beta * (wrap_angle(heading - psi_d) / self._course_scale) ** 2
+        )
 
     def _distance_after(
         self, eta: Array, nu: Array, obstacles: Obstacles, speeds: Array, courses: Array, horizon: float
@@ -626,9 +673,14 @@ class _VelocitySearch(AvoidancePolicy):
 
     def free_velocities(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
         """``V_c`` membership of own velocities ``v`` ``(n, 2)``: outside the TVO, not ``V2`` of a restricted obstacle."""
+        radius: float | Array = self.radius
+        if self.params.hold_inside_domain and len(obstacles):
+            # already inside an obstacle's disc r_A + r_B: its VO is the set of velocities that close in further
+            dist = np.hypot(obstacles.position[:, 0] - p_a[0], obstacles.position[:, 1] - p_a[1])
+            radius = np.minimum(self.radius, 0.999 * dist)
         if self.params.use_compiled:
-            return kernels.free_velocities(p_a, v, obstacles.position, obstacles.velocity, self.radius, self.horizon, restricted)
-        free = ~in_total_velocity_obstacle(p_a, v, obstacles.position, obstacles.velocity, self.radius, self.horizon)
+            return kernels.free_velocities(p_a, v, obstacles.position, obstacles.velocity, radius, self.horizon, restricted)
+        free = ~in_total_velocity_obstacle(p_a, v, obstacles.position, obstacles.velocity, radius, self.horizon)
         if restricted.any():
             side = partition(p_a[None, None, :], v[:, None, :], obstacles.position[None], obstacles.velocity[None])
             free &= ~((side == V2_PASS_B_TO_STARBOARD) & restricted[None, :]).any(axis=1)

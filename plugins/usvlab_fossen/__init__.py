@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -83,14 +84,15 @@ class Fossen3DOF(PlantModel):
         return result
 
     def hydrodynamic_forces(self, nu: Array) -> Array:
-        """``C(nu) nu + D(nu) nu`` (eq. 1) for ``nu`` of shape ``(n, 3)``; (N, N, N m)."""
-        u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
-        f = self.damping_coefficients(nu) * nu
-        c13 = self._m22 * v + self._m23 * r
-        f[:, 0] -= c13 * r
-        f[:, 1] += self._m11 * u * r
-        f[:, 2] += (c13 - self._m11 * v) * u
-        return f
+        """``C(nu) nu + D(nu) nu`` (eq. 1) for ``nu`` of shape ``(n, 3)``; (N, N, N m).
+
+        Evaluated by a compiled loop over the rows (the same arithmetic as
+        :meth:`damping_coefficients` and ``C(nu)``): the engine calls it twice per step for one
+        row, where the dispatch of a dozen small array operations would cost more than the maths.
+        """
+        out = np.empty((nu.shape[0], 3))
+        _forces(np.ascontiguousarray(nu, dtype=np.float64), self._d1, self._d2, self._d3, self._m11, self._m22, self._m23, out)
+        return out
 
     def actuate(self, tau: Array) -> Array:
         """Saturate ``tau_u`` and ``tau_r`` if limits are set; shape ``(n, 3)``."""
@@ -103,6 +105,16 @@ class Fossen3DOF(PlantModel):
         if tr is not None:
             np.clip(tau[:, 2], -tr, tr, out=tau[:, 2])
         return tau
+
+
+@numba.njit(cache=True, nogil=True)
+def _forces(nu: Array, d1: Array, d2: Array, d3: Array, m11: float, m22: float, m23: float, out: Array) -> None:
+    for i in range(nu.shape[0]):
+        u, v, r = nu[i, 0], nu[i, 1], nu[i, 2]
+        c13 = m22 * v + m23 * r
+        out[i, 0] = (d1[0] + d2[0] * abs(u) + d3[0] * u * u) * u - c13 * r
+        out[i, 1] = (d1[1] + d2[1] * abs(v) + d3[1] * v * v) * v + m11 * u * r
+        out[i, 2] = (d1[2] + d2[2] * abs(r) + d3[2] * r * r) * r + (c13 - m11 * v) * u
 
 
 @usvlab.hookimpl

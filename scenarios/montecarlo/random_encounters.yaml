@@ -5,7 +5,9 @@ base: paper/head_on          # own ship, route, components and Table 2 parameter
 runs: 200
 seed: 2026
 policies: [pvo, vo, sbg_srf, none]
-overrides: [engine.stop_at_goal=true]
+# goal reached = the last waypoint reached or passed: detours of rule-8 size on this short route often
+# rejoin the line beyond the 10 m acceptance circle of eq. (18)
+overrides: [engine.stop_at_goal=true, components.guidance.params.switch_on_passing=true]
 obstacles:
   count: [1, 3]
   speed: [1.0, 5.0]               # m/s
