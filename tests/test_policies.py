@@ -72,12 +72,22 @@ def rotate_scene(theta, own_heading, u, obs_list):
     return (np.array([0.0, 0.0, wrap_angle(own_heading + theta)]), obstacles(pos @ R.T, vel @ R.T))
 
 
+def on_a_sector_boundary(heading, o, tol=1e-6):
+    """The obstacle sits on a boundary of the encounter sectors (bearings or course difference)."""
+    bearing = math.degrees(math.atan2(o[1], o[0]) - heading) % 360.0
+    back = math.degrees(math.atan2(-o[1], -o[0]) - o[2]) % 360.0  # own ship seen from the obstacle
+    diff = abs(math.degrees(math.remainder(heading - o[2], 2 * math.pi)))
+    edges = (0.0, 10.0, 112.5, 247.5, 350.0, 360.0)
+    return any(abs(bearing - e) < tol or abs(back - e) < tol for e in edges) or abs(diff - 170.0) < tol or abs(diff - 180.0) < tol
+
+
 @pytest.mark.parametrize("name", ["vo", "pvo", "sbg_srf"])
 @given(scene, st.floats(-math.pi, math.pi))
 @settings(max_examples=30)
 def test_choice_rotates_with_the_scene(shared_registry, name, sc, theta):
     heading, u, obs_list = sc
     assume(all(math.hypot(o[0], o[1]) > 25.0 for o in obs_list))
+    assume(not any(on_a_sector_boundary(heading, o) for o in obs_list))  # where rounding decides the encounter
     if name == "sbg_srf":
         # away from SRF's switching surface sigma_dot = 0, where any rounding decides the mode
         near = min(obs_list, key=lambda o: math.hypot(o[0], o[1]))

@@ -4,9 +4,10 @@
   default PVO grid (17 speeds x 89 courses), one core;
 * ``pvo_reference_candidate_steps_per_s``: the numpy reference rollout
   through the component batch interfaces, same inputs;
-* ``pvo_decision_ms``: one PVO decision (default grid, compiled kernels) with
-  1, 4, 16 and 64 obstacles on collision courses, median; with the
-  exhaustive search in ``pvo_decision_exhaustive_ms``;
+* ``pvo_decision_ms``: one full PVO search (default grid, compiled kernels, searching at
+  every sample) with 1, 4, 16 and 64 obstacles on collision courses, median; with the
+  exhaustive search in ``pvo_decision_exhaustive_ms``; ``pvo_kept_decision_ms``: one step of
+  the default policy keeping a decision (the validity check that replaces the search);
 * ``realtime_factor_multi_vessel``: simulated seconds per wall second of the
   whole closed loop with ``pvo`` on the Table 4 scenario (default settings);
   other policies in ``realtime_factor_multi_vessel_by_policy``;
@@ -111,14 +112,17 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dic
     if "pvo_candidate_steps_per_s" in out:
         out["compiled_speedup"] = out["pvo_candidate_steps_per_s"] / out["pvo_reference_candidate_steps_per_s"]
 
-    pvo_ex = _policy(registry, "pvo", exhaustive_search=True)
+    every_sample = {"decision": "every_sample", "handback": "immediate", "colreg_duties": "paper"}
+    searching = _policy(registry, "pvo", **every_sample)
+    pvo_ex = _policy(registry, "pvo", exhaustive_search=True, **every_sample)
     rng = np.random.default_rng(1)
     own_eta, own_nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
     cmd = GuidanceCommand(np.array([4.0]), np.array([0.0]), np.zeros(1), np.zeros(1))
     out["pvo_decision_ms"], out["pvo_decision_exhaustive_ms"], out["pvo_decision_mode"] = {}, {}, {}
+    out["pvo_kept_decision_ms"] = {}
     for m in (1, 4, 16, 64):
         obs = crossing_traffic(m, rng)
-        for pol, key in ((pvo, "pvo_decision_ms"), (pvo_ex, "pvo_decision_exhaustive_ms")):
+        for pol, key in ((searching, "pvo_decision_ms"), (pvo_ex, "pvo_decision_exhaustive_ms"), (pvo, "pvo_kept_decision_ms")):
             pol.decide(0.0, own_eta, own_nu, obs, cmd)
             sec, dec = _timeit(functools.partial(pol.decide, 0.0, own_eta, own_nu, obs, cmd), min_time / 2)
             out[key][str(m)] = 1e3 * sec

@@ -7,6 +7,8 @@ Defaults (see the documentation's "Conventions" page):
 * overtaking: own ship more than 22.5 deg abaft the target's beam (relative
   bearing of own ship from the target in ``[112.5, 247.5]`` deg) and closing;
 * overtaken: the mirror case, target abaft own beam and closing;
+* a target that does not move (below :data:`STILL_SPEED`) has no course: the own ship keeps
+  out of its way, as when overtaking;
 * crossing: otherwise; give-way with the target on own starboard side
   (relative bearing in ``(0, 112.5)`` deg), stand-on with it to port.
 """
@@ -20,6 +22,9 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from .kinematics import relative_bearing, wrap_angle
+
+#: Below this speed (m/s) a target counts as not moving (it has no course to classify by).
+STILL_SPEED = 1e-6
 
 
 class Encounter(enum.IntEnum):
@@ -74,6 +79,9 @@ def classify(
     out = np.where((bearing_b >= stern_lo) & (bearing_b <= stern_hi) & closing, Encounter.OVERTAKING, out)
     ahead = (bearing_a <= s.head_on_bow_deg) | (bearing_a >= 360.0 - s.head_on_bow_deg)
     out = np.where(ahead & (course_diff >= 180.0 - s.head_on_course_deg), Encounter.HEAD_ON, out)
+    # a target that does not move has no course: the own ship keeps out of its way, as when overtaking
+    still = np.hypot(v_b[:, 0], v_b[:, 1]) < STILL_SPEED
+    out = np.where(still, Encounter.OVERTAKING, out)
     return out.astype(np.int8)
 
 

@@ -61,9 +61,12 @@ def body_to_ned(psi: ArrayLike, nu: ArrayLike) -> NDArray[np.float64]:
     """
     psi = np.asarray(psi, dtype=float)
     nu = np.asarray(nu, dtype=float)
+    if nu.shape == (1, 3) and psi.shape == (1,):  # one row (the engine's own step): plain floats
+        p, (u, v, r) = float(psi[0]), nu[0].tolist()
+        c1, s1 = math.cos(p), math.sin(p)
+        return np.array([[c1 * u - s1 * v, s1 * u + c1 * v, r]])
     c, s = np.cos(psi), np.sin(psi)
-    shape = nu.shape if nu.shape[:-1] == psi.shape else np.broadcast_shapes(nu.shape, psi.shape + (3,))
-    out = np.empty(shape)
+    out = np.empty(nu.shape if nu.shape[:-1] == psi.shape else np.broadcast_shapes(nu.shape, psi.shape + (3,)))
     out[..., 0] = c * nu[..., 0] - s * nu[..., 1]
     out[..., 1] = s * nu[..., 0] + c * nu[..., 1]
     out[..., 2] = nu[..., 2]
@@ -84,8 +87,15 @@ def ned_velocity(eta: ArrayLike, nu: ArrayLike) -> NDArray[np.float64]:
     """
     eta = np.asarray(eta, dtype=float)
     nu = np.asarray(nu, dtype=float)
+    if eta.ndim == 1 and nu.ndim == 1:  # one vessel: plain floats, no array dispatch
+        psi, u, v = float(eta[2]), float(nu[0]), float(nu[1])
+        c, s = math.cos(psi), math.sin(psi)
+        return np.array([c * u - s * v, s * u + c * v])
     c, s = np.cos(eta[..., 2]), np.sin(eta[..., 2])
-    return np.stack([c * nu[..., 0] - s * nu[..., 1], s * nu[..., 0] + c * nu[..., 1]], axis=-1)
+    out = np.empty(np.broadcast_shapes(eta.shape[:-1], nu.shape[:-1]) + (2,))
+    out[..., 0] = c * nu[..., 0] - s * nu[..., 1]
+    out[..., 1] = s * nu[..., 0] + c * nu[..., 1]
+    return out
 
 
 def course_velocity(speed: ArrayLike, course: ArrayLike) -> NDArray[np.float64]:

@@ -112,6 +112,8 @@ from .velocity_obstacle import (
 EncounterName = Literal["head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on"]
 #: Encounters whose give-way duties restrict the side of passing and the direction of the alteration.
 SIDE_RESTRICTED = (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY)
+#: Encounters in which the own ship is the stand-on vessel (rule 17).
+STAND_ON_CODES = frozenset(int(c) for c in Encounter if role_of(c) in (Role.STAND_ON, Role.OVERTAKEN))
 DEFAULT_RESTRICTED: tuple[EncounterName, ...] = ("head_on", "crossing_give_way")
 
 
@@ -469,7 +471,7 @@ class _VelocitySearch(AvoidancePolicy):
         """Obstacles the own ship acts for: give-way and overtaking always, stand-on once the trigger fires."""
         if not self._rules:
             return np.ones(len(obstacles), dtype=bool)
-        stand_on = np.array([c >= 0 and role_of(c) in (Role.STAND_ON, Role.OVERTAKEN) for c in codes])
+        stand_on = np.array([int(c) in STAND_ON_CODES for c in codes])
         pending = stand_on & risk & np.array([n not in self._acting for n in obstacles.names])
         if pending.any():
             fire = stand_on_may_act(
@@ -591,9 +593,11 @@ class _VelocitySearch(AvoidancePolicy):
         courses = wrap_angle(eta[2] + self.course_offsets)
         gc = np.tile(courses, len(self.speed_values))
         v_lin = (self.speed_values[:, None, None] * course_velocity(1.0, courses)[None, :, :]).reshape(-1, 2)
+        # the heading difference from the offsets, so that mirror candidates cost exactly the same
+        d_psi = np.asarray(wrap_angle(self.course_offsets + wrap_angle(float(eta[2]) - psi_d)))
         base = (
             (p.alpha * ((self.speed_values - u_d) / self._speed_scale) ** 2)[:, None]
-            + (p.beta * (wrap_angle(courses - psi_d) / self._course_scale) ** 2)[None, :]
+            + (p.beta * (d_psi / self._course_scale) ** 2)[None, :]
         ).ravel()
         # Step 1: V_c, outside the TVO (present geometry, eq. 9) and COLREG-compliant; relaxed in order
         stages = []
