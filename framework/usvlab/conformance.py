@@ -25,7 +25,6 @@ from .components import (
     PlantModel,
     TrafficContext,
     TrafficModel,
-    VesselState,
 )
 from .config import resolve_scenario
 from .families import FAMILIES
@@ -79,24 +78,11 @@ def check_plant(obj: Component, rng: np.random.Generator, registry: Registry) ->
 def check_traffic(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A traffic model: ``observe`` gives the vessels it was reset with, finite after ``advance``."""
     assert isinstance(obj, TrafficModel)
-    from .vessel import Limits, build_vessel
-
-    def make_vessel(state: VesselState, route: np.ndarray, speed: float, components: Any, seed: int) -> Any:
-        return build_vessel(
-            registry,
-            state,
-            route=route,
-            speed=speed,
-            components=components,
-            integrator="semi_implicit_euler",
-            dt=0.1,
-            limits=Limits(),
-            seed=seed,
-        )
+    from .vessel import Limits, vessel_factory
 
     problems: Problems = []
     states = resolve_scenario(REFERENCE_SCENARIO, registry=registry).obstacle_states()
-    obj.bind(TrafficContext(0.1, 8.0, make_vessel))
+    obj.bind(TrafficContext(0.1, 8.0, vessel_factory(registry, "semi_implicit_euler", 0.1, Limits())))
     obj.reset(states, rng)
     o = obj.observe(0.0)
     if not isinstance(o, Obstacles):

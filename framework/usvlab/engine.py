@@ -20,7 +20,7 @@ from .config import Scenario
 from .errors import SimulationError
 from .kinematics import wrap_angle
 from .registry import Registry
-from .vessel import ClosedLoopVessel, Limits, build_vessel, call
+from .vessel import ClosedLoopVessel, Limits, build_vessel, call, vessel_factory
 
 OWN_COLUMNS = ("x", "y", "psi", "u", "v", "r")
 OBSTACLE_FIELDS = ("x", "y", "course", "speed", "distance")
@@ -139,23 +139,9 @@ def traffic_model(scenario: Scenario, registry: Registry, rng: np.random.Generat
     e = scenario.engine
     spec = scenario.component("traffic")
     traffic = registry.build(TrafficModel, spec.kind, spec.params)
-    limits = Limits(e.max_speed, e.max_yaw_rate)
-
-    def make_vessel(state: VesselState, route: np.ndarray, speed: float, components: Any, seed: int) -> ClosedLoopVessel:
-        return build_vessel(
-            registry,
-            state,
-            route=route,
-            speed=speed,
-            components=components,
-            integrator=e.integrator,
-            dt=scenario.dt,
-            limits=limits,
-            seed=seed,
-            compiled_rollout=e.compiled_rollout,
-            component_prefix=f"traffic {state.name} ",
-        )
-
+    make_vessel = vessel_factory(
+        registry, e.integrator, scenario.dt, Limits(e.max_speed, e.max_yaw_rate), compiled_rollout=e.compiled_rollout
+    )
     call("traffic", 0.0, traffic.bind, TrafficContext(scenario.dt, scenario.own_ship.length, make_vessel))
     call("traffic", 0.0, traffic.reset, scenario.obstacle_states(), rng)
     return traffic

@@ -29,6 +29,7 @@ from .components import (
     GuidanceLaw,
     Obstacles,
     PlantModel,
+    VesselFactory,
     VesselState,
 )
 from .errors import SimulationError
@@ -296,6 +297,32 @@ def build_vessel(
         limits=limits,
         component_prefix=component_prefix,
     )
+
+
+def vessel_factory(
+    registry: Registry, integrator: str, dt: float, limits: Limits, *, compiled_rollout: bool = True
+) -> VesselFactory:
+    """The :class:`usvlab.VesselFactory` a traffic model's context carries: vessels built with the run's
+    integrator, sampling period and limits, their errors named ``traffic <name> <family>``."""
+
+    def make_vessel(
+        state: VesselState, route: Array, speed: float, components: Mapping[str, ComponentChoice], seed: int
+    ) -> ClosedLoopVessel:
+        return build_vessel(
+            registry,
+            state,
+            route=route,
+            speed=speed,
+            components=components,
+            integrator=integrator,
+            dt=dt,
+            limits=limits,
+            seed=seed,
+            compiled_rollout=compiled_rollout,
+            component_prefix=f"traffic {state.name} ",
+        )
+
+    return make_vessel
 
 
 def bound_policy(

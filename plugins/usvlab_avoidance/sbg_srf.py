@@ -152,23 +152,28 @@ class SBGSRF(AvoidancePolicy):
         v0 = float(obstacles.velocity[j] @ n_hat)
         return AvoidanceDecision(u_d, self._heading(rho, phi, U, beta, v0, self.lam), "collision_avoidance", target=self.target)
 
+    def _classify(self, j: int, eta: Array, nu: Array, obstacles: Obstacles) -> int:
+        """The encounter of the own ship with obstacle ``j`` in the present geometry (an :class:`Encounter` code)."""
+        sl = slice(j, j + 1)
+        return int(
+            classify(
+                eta[:2],
+                eta[2],
+                ned_velocity(eta, nu),
+                obstacles.position[sl],
+                obstacles.course[sl],
+                obstacles.velocity[sl],
+                self.params.sectors,
+            )[0]
+        )
+
     def _may_switch(self, j: int, eta: Array, nu: Array, obstacles: Obstacles) -> bool:
         """Rule 17: towards a vessel that must give way (crossing from port, overtaking the own ship) stand on
         until the stand-on trigger fires; the encounter is classified when the obstacle is first seen."""
         name = obstacles.names[j]
         v_a = ned_velocity(eta, nu)
         if name not in self._encounters:
-            self._encounters[name] = int(
-                classify(
-                    eta[:2],
-                    eta[2],
-                    v_a,
-                    obstacles.position[j : j + 1],
-                    obstacles.course[j : j + 1],
-                    obstacles.velocity[j : j + 1],
-                    self.params.sectors,
-                )[0]
-            )
+            self._encounters[name] = self._classify(j, eta, nu, obstacles)
         if role_of(self._encounters[name]) not in (Role.STAND_ON, Role.OVERTAKEN) or name in self._may_act:
             return True
         d_min = self.params.safe_radius
@@ -191,16 +196,7 @@ class SBGSRF(AvoidancePolicy):
             self.lam = -1.0 if p.direction == "starboard" else 1.0
             return
         if p.direction == "colregs":
-            v_a = ned_velocity(eta, nu)
-            code = classify(
-                eta[:2],
-                eta[2],
-                v_a,
-                obstacles.position[j : j + 1],
-                obstacles.course[j : j + 1],
-                obstacles.velocity[j : j + 1],
-                p.sectors,
-            )[0]
+            code = self._classify(j, eta, nu, obstacles)
             if code in (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY, Encounter.CROSSING_STAND_ON):
                 self.lam = -1.0
                 return
