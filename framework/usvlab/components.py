@@ -24,6 +24,7 @@ imports it for the base classes stays light and the type-checking graph stays ac
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -564,6 +565,11 @@ class AvoidanceDecision:
     searched: bool = False
 
 
+@functools.cache
+def _first_passive(cls: type[AvoidancePolicy]) -> str:
+    return next(m for m in cls.modes if m in cls.passive_modes)
+
+
 class AvoidancePolicy(Component):
     """Collision avoidance inside set-based guidance (Fig. 10 of the paper).
 
@@ -600,5 +606,5 @@ class AvoidancePolicy(Component):
         """The guidance's command unchanged, in a passive mode (the first of :attr:`passive_modes`
         in :attr:`modes` order unless ``mode`` is given)."""
         if mode is None:
-            mode = next(m for m in self.modes if m in self.passive_modes)
+            mode = _first_passive(type(self))
         return AvoidanceDecision(float(command.speed[0]), float(command.heading[0]), mode, float(command.yaw_rate[0]))

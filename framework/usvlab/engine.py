@@ -8,6 +8,7 @@ for a given scenario (all randomness comes from a generator seeded with ``scenar
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -33,72 +34,80 @@ def obstacle_column(name: str, field: str) -> str:
 
 
 class Recorder:
-    """Preallocated per-step arrays; :meth:`record` writes one step, :meth:`frame` returns the table."""
+    """Per-step rows appended as plain tuples; :meth:`record` adds one step, :meth:`frame` returns the table.
+
+    Memory grows with the steps actually run (a run stopped early costs no more than it ran).
+    """
 
     SCALARS = ("t", "u_d", "psi_d", "r_d", "guidance_u_d", "guidance_psi_d", "cross_track_error")
+    FLOATS = (*SCALARS, *OWN_COLUMNS, "tau_u", "tau_v", "tau_r")
 
-    def __init__(self, n_rows: int, obstacle_names: tuple[str, ...]) -> None:
+    def __init__(self, obstacle_names: tuple[str, ...]) -> None:
         self.names = obstacle_names
-        self.scalars = np.full((n_rows, len(self.SCALARS)), np.nan)
-        self.state = np.full((n_rows, 6), np.nan)  # x, y, psi, u, v, r
-        self.tau = np.full((n_rows, 3), np.nan)
-        self.obstacles = np.full((n_rows, len(obstacle_names), len(OBSTACLE_FIELDS)), np.nan)
-        self.waypoint = np.zeros(n_rows, dtype=np.int32)
-        self.goal_reached = np.zeros(n_rows, dtype=bool)
-        self.avoiding = np.zeros(n_rows, dtype=bool)
-        self.searched = np.zeros(n_rows, dtype=bool)
-        self.modes = np.empty(n_rows, dtype=object)
-        self.targets = np.full(n_rows, "", dtype=object)
-        self.n = 0
+        self.rows: list[tuple[float, ...]] = []
+        self.flags: list[tuple[int, bool, bool, bool]] = []  # waypoint, goal reached, avoiding, searched
+        self.modes: list[str] = []
+        self.targets: list[str] = []
+        self.positions: list[list[list[float]]] = []  # per step (m, 2), copied: a model may reuse its arrays
+        self.velocities: list[list[list[float]]] = []
+
+    @property
+    def n(self) -> int:
+        """Steps recorded."""
+        return len(self.rows)
 
     def record(self, t: float, vessel: ClosedLoopVessel, obstacles: Obstacles) -> None:
         """Append the step just decided by ``vessel`` at ``t`` (s), with the traffic it saw."""
-        k = self.n
         cmd, decision = vessel.command, vessel.decision
         assert cmd is not None and decision is not None  # decide() ran
-        eta, nu = vessel.eta, vessel.nu
-        self.scalars[k] = (
-            t,
-            decision.speed,
-            wrap_angle(decision.heading),
-            decision.yaw_rate,
-            cmd.speed[0],
-            cmd.heading[0],
-            cmd.cross_track_error[0],
+        self.rows.append(
+            (
+                t,
+                decision.speed,
+                wrap_angle(decision.heading),
+                decision.yaw_rate,
+                float(cmd.speed[0]),
+                float(cmd.heading[0]),
+                float(cmd.cross_track_error[0]),
+                *vessel.eta.tolist(),
+                *vessel.nu.tolist(),
+                *vessel.tau[0].tolist(),
+            )
         )
-        self.state[k, :3], self.state[k, 3:] = eta, nu
-        self.tau[k] = vessel.tau[0]
-        self.waypoint[k] = vessel.guidance.active_leg
-        self.goal_reached[k] = vessel.guidance.finished
-        self.avoiding[k] = vessel.avoiding
-        self.searched[k] = decision.searched
-        self.modes[k] = decision.mode
-        if decision.target is not None:
-            self.targets[k] = decision.target
-        if len(obstacles):
-            o = self.obstacles[k]
-            o[:, 0:2] = obstacles.position
-            o[:, 2] = obstacles.course
-            o[:, 3] = obstacles.speed
-            o[:, 4] = np.hypot(obstacles.position[:, 0] - eta[0], obstacles.position[:, 1] - eta[1])
-        self.n = k + 1
+        self.flags.append((vessel.guidance.active_leg, vessel.guidance.finished, vessel.avoiding, decision.searched))
+        self.modes.append(decision.mode)
+        self.targets.append(decision.target or "")
+        if self.names:
+            self.positions.append(obstacles.position.tolist())
+            self.velocities.append(obstacles.velocity.tolist())
 
     def frame(self, mode_categories: tuple[str, ...]) -> pd.DataFrame:
-        """The rows written so far as the trajectory table (layout in the documentation)."""
+        """The rows recorded as the trajectory table (layout in the documentation)."""
         n = self.n
-        cols: dict[str, Any] = {c: self.scalars[:n, i] for i, c in enumerate(self.SCALARS)}
-        cols.update({c: self.state[:n, i] for i, c in enumerate(OWN_COLUMNS)})
-        cols.update({c: self.tau[:n, i] for i, c in enumerate(("tau_u", "tau_v", "tau_r"))})
-        cats = list(dict.fromkeys([*mode_categories, *self.modes[:n]]))
-        cols["mode"] = pd.Categorical(self.modes[:n], categories=cats)
-        cols["avoiding"] = self.avoiding[:n]
-        cols["searched"] = self.searched[:n]
-        cols["avoidance_target"] = pd.Categorical(self.targets[:n])
-        cols["waypoint"] = self.waypoint[:n]
-        cols["goal_reached"] = self.goal_reached[:n]
-        for j, name in enumerate(self.names):
-            for f, field in enumerate(OBSTACLE_FIELDS):
-                cols[obstacle_column(name, field)] = self.obstacles[:n, j, f]
+        data = np.array(self.rows, dtype=float).reshape(n, len(self.FLOATS))
+        flags = np.array(self.flags, dtype=np.int64).reshape(n, 4)
+        cols: dict[str, Any] = {c: data[:, i] for i, c in enumerate(self.FLOATS)}
+        cats = list(dict.fromkeys([*mode_categories, *self.modes]))
+        cols["mode"] = pd.Categorical(self.modes, categories=cats)
+        cols["avoiding"] = flags[:, 2].astype(bool)
+        cols["searched"] = flags[:, 3].astype(bool)
+        cols["avoidance_target"] = pd.Categorical(self.targets)
+        cols["waypoint"] = flags[:, 0].astype(np.int32)
+        cols["goal_reached"] = flags[:, 1].astype(bool)
+        if self.names:
+            pos, vel = np.array(self.positions, dtype=float), np.array(self.velocities, dtype=float)  # (n, m, 2)
+            x, y = data[:, self.FLOATS.index("x")], data[:, self.FLOATS.index("y")]
+            for j, name in enumerate(self.names):
+                px, py, vx, vy = pos[:, j, 0], pos[:, j, 1], vel[:, j, 0], vel[:, j, 1]
+                values = {
+                    "x": px,
+                    "y": py,
+                    "course": np.arctan2(vy, vx),
+                    "speed": np.hypot(vx, vy),
+                    "distance": np.hypot(px - x, py - y),
+                }
+                for field in OBSTACLE_FIELDS:
+                    cols[obstacle_column(name, field)] = values[field]
         front = ["t", *OWN_COLUMNS, "u_d", "psi_d", "mode", "avoiding", "cross_track_error"]
         return pd.DataFrame(cols)[front + [c for c in cols if c not in front]]
 
@@ -160,7 +169,13 @@ def _observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
             time=t,
             component="traffic",
         )
-    if not (np.isfinite(obstacles.position).all() and np.isfinite(obstacles.velocity).all()):
+    if (
+        n_obstacles
+        and not math.isfinite(
+            float(np.add.reduce(obstacles.position, axis=None)) + float(np.add.reduce(obstacles.velocity, axis=None))
+        )
+        and not (np.isfinite(obstacles.position).all() and np.isfinite(obstacles.velocity).all())
+    ):
         raise SimulationError(
             f"obstacle state is not finite (position {obstacles.position.tolist()}, velocity {obstacles.velocity.tolist()})",
             time=t,
@@ -182,7 +197,7 @@ def simulate(scenario: Scenario, registry: Registry) -> SimulationOutput:
     traffic = traffic_model(scenario, registry, rng)
     vessel = own_vessel(scenario, registry, rng)
     names = tuple(o.name for o in scenario.obstacles)
-    rec = Recorder(scenario.n_steps + 1, names)
+    rec = Recorder(names)
     stop_at_goal, dt, last = scenario.engine.stop_at_goal, scenario.dt, scenario.n_steps
     wall0 = time.perf_counter()
     for k in range(last + 1):

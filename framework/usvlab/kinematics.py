@@ -24,6 +24,8 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float: ...
 def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
     """Wrap an angle (rad) to ``(-pi, pi]``; a float for scalar input, an array otherwise."""
     if isinstance(angle, (float, int)):
+        if -math.pi < angle <= math.pi:
+            return float(angle)
         return math.pi - math.fmod(math.fmod(math.pi - angle, TWO_PI) + TWO_PI, TWO_PI)
     a = angle if isinstance(angle, np.ndarray) else np.asarray(angle, dtype=float)
     w = np.pi - np.mod(np.pi - a, TWO_PI)

@@ -111,7 +111,7 @@ from .velocity_obstacle import (
 
 EncounterName = Literal["head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on"]
 #: Encounters whose give-way duties restrict the side of passing and the direction of the alteration.
-SIDE_RESTRICTED = (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY)
+SIDE_RESTRICTED = frozenset((int(Encounter.HEAD_ON), int(Encounter.CROSSING_GIVE_WAY)))
 #: Encounters in which the own ship is the stand-on vessel (rule 17).
 STAND_ON_CODES = frozenset(int(c) for c in Encounter if role_of(c) in (Role.STAND_ON, Role.OVERTAKEN))
 DEFAULT_RESTRICTED: tuple[EncounterName, ...] = ("head_on", "crossing_give_way")
@@ -409,7 +409,7 @@ class _VelocitySearch(AvoidancePolicy):
         else:
             ep.free_since = None
         restricted = (
-            np.array([bool(a) and c in SIDE_RESTRICTED for a, c in zip(acting, codes)])
+            np.array([bool(a) and int(c) in SIDE_RESTRICTED for a, c in zip(acting, codes)])
             if self._rules
             else (np.isin(codes, self._restricted))
         )
@@ -471,7 +471,7 @@ class _VelocitySearch(AvoidancePolicy):
         """Obstacles the own ship acts for: give-way and overtaking always, stand-on once the trigger fires."""
         if not self._rules:
             return np.ones(len(obstacles), dtype=bool)
-        stand_on = np.array([int(c) in STAND_ON_CODES for c in codes])
+        stand_on = np.array([int(c) in STAND_ON_CODES for c in codes.tolist()])
         pending = stand_on & risk & np.array([n not in self._acting for n in obstacles.names])
         if pending.any():
             fire = stand_on_may_act(
@@ -516,7 +516,7 @@ class _VelocitySearch(AvoidancePolicy):
         for j, (c, a) in enumerate(zip(codes, acting)):
             if c < 0 or not a:
                 continue
-            out[j] = c in SIDE_RESTRICTED or (role_of(c) in (Role.STAND_ON, Role.OVERTAKEN) and bool(port[j]))
+            out[j] = int(c) in SIDE_RESTRICTED or (int(c) in STAND_ON_CODES and bool(port[j]))
         return out
 
     def _still_valid(self, eta: Array, nu: Array, obstacles: Obstacles, ep: _Episode, restricted: np.ndarray) -> bool:

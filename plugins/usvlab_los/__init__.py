@@ -78,7 +78,8 @@ class LOS(GuidanceLaw):
         if self._finished:
             return
         wp = self.route[self._k]
-        reached = (wp[0] - eta[0]) ** 2 + (wp[1] - eta[1]) ** 2 <= self.params.acceptance_radius**2
+        dx, dy = float(wp[0]) - float(eta[0]), float(wp[1]) - float(eta[1])
+        reached = dx * dx + dy * dy <= self.params.acceptance_radius**2
         if not reached and self.params.switch_on_passing:
             a = self.route[self._k - 1]
             leg = wp - a
@@ -98,10 +99,17 @@ class LOS(GuidanceLaw):
 
     def guide(self, t: float, eta: Array, nu: Array) -> GuidanceCommand:
         """Eq. (17) for every row of ``eta`` ``(n, 3)``."""
+        stop = self._finished and self.params.after_last == "stop"
+        if eta.shape[0] == 1:  # the engine's own step: plain floats (the same arithmetic as the batch path)
+            a, b = self.route[self._k - 1], self.route[self._k]
+            x, y = float(eta[0, 0]), float(eta[0, 1])
+            psi_p = math.atan2(b[1] - a[1], b[0] - a[0])
+            e1 = -(x - a[0]) * math.sin(psi_p) + (y - a[1]) * math.cos(psi_p)
+            heading = usvlab.wrap_angle(psi_p + math.atan(-e1 / self.params.lookahead))
+            return GuidanceCommand(np.array([0.0 if stop else self.speed]), np.array([heading]), np.zeros(1), np.array([e1]))
         psi_p, e = self.cross_track(eta)
         n = len(eta)
         course = psi_p + np.arctan(-e / self.params.lookahead)
-        stop = self._finished and self.params.after_last == "stop"
         speed = np.full(n, 0.0 if stop else self.speed)
         return GuidanceCommand(speed, usvlab.wrap_angle(course) * np.ones(n), np.zeros(n), e)
 

@@ -46,6 +46,13 @@ class PD(Controller):
 
     def control(self, eta: Array, nu: Array, speed: Array, heading: Array, yaw_rate: Array) -> Array:
         """Eq. (19) for a batch of states ``(n, 3)`` and references ``(n,)``; returns ``tau`` ``(n, 3)``."""
+        if nu.shape[0] == 1:  # the engine's own step: plain floats (the same arithmetic as the batch path)
+            h_u = float(self.plant.hydrodynamic_forces(nu)[0, 0])
+            u, r = float(nu[0, 0]), float(nu[0, 2])
+            err = usvlab.wrap_angle(float(heading[0]) - float(eta[0, 2]))
+            return np.array(
+                [[h_u + self._ku * (float(speed[0]) - u), 0.0, self._kpsi * (err + self._kd * (float(yaw_rate[0]) - r))]]
+            )
         tau = np.zeros_like(nu)
         tau[:, 0] = self.plant.hydrodynamic_forces(nu)[:, 0] + self._ku * (speed - nu[:, 0])
         heading_error = usvlab.wrap_angle(heading - eta[:, 2])
