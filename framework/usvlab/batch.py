@@ -22,7 +22,7 @@ from typing import Any
 
 import pandas as pd
 
-from .config import Scenario, apply_overrides, resolve_scenario
+from .config import Scenario, apply_overrides, folder_label, load_yaml, resolve_scenario
 from .errors import UsvlabError
 from .registry import Registry
 from .storage import atomic_path, atomic_write_text
@@ -283,7 +283,11 @@ def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
         if "=" not in item:
             raise UsvlabError(f"--vary needs dotted.path=v1,v2,... (got {item!r})")
         key, raw = item.split("=", 1)
-        values = [yaml.safe_load(v) for v in raw.split(",") if v.strip()]
+        try:
+            values = [load_yaml(v) for v in raw.split(",") if v.strip()]
+        except yaml.YAMLError as exc:
+            problem = getattr(exc, "problem", None) or str(exc)
+            raise UsvlabError(f"--vary {key}: cannot parse the values {raw[:60]!r}: {problem}") from None
         if not values:
             raise UsvlabError(f"--vary {key}: no values")
         out.append((key.strip(), values))
@@ -313,7 +317,7 @@ def sweep(
     jobs, settings = [], []
     policy_base = {pol: variant(scenario, registry, avoidance=pol) for pol in policies}
     for combo in combos:
-        label = "_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"
+        label = folder_label("_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base")
         overrides = [f"{k}={v}" for k, v in zip(keys, combo)]
         for pol in policies:
             base = policy_base[pol].model_dump(mode="json")

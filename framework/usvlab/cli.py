@@ -172,14 +172,26 @@ def templates() -> None:
         typer.echo(f"{name:28s} {path}")
 
 
+#: Exit code of a multi-run command some of whose runs failed (the others' outputs are written).
+SOME_RUNS_FAILED = 5
+
+
+def _finish(outcomes: Any, out: Path) -> None:
+    """Name every failed run and exit with :data:`SOME_RUNS_FAILED` if there is one."""
+    failed = [o for o in outcomes if not o.ok]
+    for o in failed:
+        typer.echo(f"failed: {o.scenario} [{o.avoidance}]: {o.error} (see {o.out_dir / 'error.txt'})", err=True)
+    typer.echo(f"outputs in {out}")
+    if failed:
+        typer.echo(f"error: {len(failed)} of {len(outcomes)} run(s) failed", err=True)
+        raise typer.Exit(SOME_RUNS_FAILED)
+
+
 def _print_outcomes(outcomes: Any, frame: Any, out: Path) -> None:
     from .batch import markdown_table
 
     typer.echo(markdown_table(frame))
-    for o in outcomes:
-        if not o.ok:
-            typer.echo(f"warning: {o.scenario} [{o.avoidance}] failed: {o.error} (see {o.out_dir / 'error.txt'})", err=True)
-    typer.echo(f"outputs in {out}")
+    _finish(outcomes, out)
 
 
 @app.command("compare")
@@ -219,10 +231,7 @@ def sweep_cmd(
     out = out or Path("runs") / "sweep" / sc.name
     outcomes, _ = api.sweep(sc, _policies(avoidance), vary, out, workers=_workers(workers), figures=figures)
     typer.echo((out / "sweep.md").read_text())
-    for o in outcomes:
-        if not o.ok:
-            typer.echo(f"warning: {o.out_dir.parent.name} [{o.avoidance}] failed: {o.error}", err=True)
-    typer.echo(f"outputs in {out}")
+    _finish(outcomes, out)
 
 
 @app.command()
@@ -285,10 +294,7 @@ def montecarlo(
             progress=lambda done, total: bar.update(task, completed=done, total=total),
         )
     typer.echo((where / "summary.md").read_text())
-    failed = [o for o in outcomes if not o.ok]
-    if failed:
-        typer.echo(f"warning: {len(failed)} run(s) failed; reasons in {where / 'summary.md'} and each error.txt", err=True)
-    typer.echo(f"outputs in {where}")
+    _finish(outcomes, where)
 
 
 @app.command()

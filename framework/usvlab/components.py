@@ -42,7 +42,7 @@ Array = NDArray[np.float64]
 class ComponentParams(BaseModel):
     """Base of every component's ``Params``: unknown fields are errors, values are frozen."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
 
 
 class Component(ABC):

@@ -33,8 +33,34 @@ from .registry import Registry, default_registry
 Point = tuple[float, float]
 
 
+#: Largest number of steps a scenario may ask for (``duration / dt``): 2 million, 55 h at 0.1 s.
+MAX_STEPS = 2_000_000
+#: Largest number of YAML nodes a file may expand to through its aliases.
+MAX_YAML_NODES = 100_000
+#: Longest folder name a scenario name may become.
+MAX_NAME_LENGTH = 100
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
+    model_config = ConfigDict(extra="forbid", validate_default=True, allow_inf_nan=False)
+
+
+def safe_name(value: str, what: str = "name") -> str:
+    """``value`` if it can be a folder name as it is (one path component, printable, bounded), else ValueError."""
+    if not value or len(value) > MAX_NAME_LENGTH:
+        raise ValueError(f"{what} must have 1 to {MAX_NAME_LENGTH} characters (it becomes a folder name)")
+    if value in (".", "..") or value.startswith(".") or any(c in value for c in '/\\:*?"<>|') or not value.isprintable():
+        raise ValueError(
+            f"{what} {value[:40]!r} cannot be a folder name: use letters, digits, '_', '-', '.', "
+            "not starting with '.' and without path separators"
+        )
+    return value
+
+
+def folder_label(text: str) -> str:
+    """A folder name made from free text (a sweep's varied values): unsafe characters become '_'."""
+    out = "".join(c if c.isalnum() or c in "._=-+" else "_" for c in text).lstrip(".") or "_"
+    return out[:MAX_NAME_LENGTH]
 
 
 class _FlowListDumper(yaml.SafeDumper):
@@ -233,7 +259,7 @@ class EvaluationSpec(_Model):
 class Scenario(_Model):
     """A complete, runnable scenario.  Every field can be overridden from the CLI."""
 
-    name: str = Field(description="scenario name (used in outputs)")
+    name: str = Field(description="scenario name; becomes the output folder's name (one path component)")
     description: str = Field("", description="free text")
     duration: float = Field(gt=0.0, description="simulated time, s")
     dt: float = Field(0.1, gt=0.0, description="sampling period T, s")
@@ -244,10 +270,22 @@ class Scenario(_Model):
     engine: EngineSpec = Field(default_factory=EngineSpec)
     evaluation: EvaluationSpec = Field(default_factory=EvaluationSpec)
 
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v: str) -> str:
+        return safe_name(v, "name")
+
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
         if self.duration < self.dt:
             raise ValueError(f"duration ({self.duration} s) must be at least one sampling period dt ({self.dt} s)")
+        steps = self.duration / self.dt
+        if steps > MAX_STEPS:
+            raise ValueError(f"duration / dt = {steps:.6g} steps exceeds the limit of {MAX_STEPS} steps")
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError(
+                f"duration ({self.duration} s) must be a whole number of sampling periods dt ({self.dt} s); it is {steps:.6g}"
+            )
         names = [o.name for o in self.obstacles]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
@@ -326,6 +364,12 @@ def switch_component(data: Mapping[str, Any], family: str, kind: str, params: Ma
 
 
 # --------------------------------------------------------------------------- errors
+def excerpt(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters (error messages never print a whole document)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 5] + " ...)"
+
+
 def _loc(loc: Sequence[Any]) -> str:
     return ".".join(str(p) for p in loc)
 
@@ -363,7 +407,7 @@ def validation_problems(exc: ValidationError, model: type[BaseModel], prefix: Se
         else:
             msg = err["msg"]
             if err["type"] not in ("missing",) and "input" in err and not isinstance(err["input"], dict):
-                msg += f" (got {err['input']!r})"
+                msg += f" (got {excerpt(err['input'])})"
         out.append((_loc(loc), msg))
     return out
 
@@ -374,6 +418,8 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), [("", f"not a UTF-8 text file (byte {exc.start}: {exc.reason})")]) from None
     except FileNotFoundError:
         raise ConfigError(str(path), [("", "file not found")]) from None
     except OSError as exc:
@@ -385,7 +431,7 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
             raise ConfigError(str(path), [("", f"malformed TOML: {exc}")]) from None
     else:
         try:
-            data = yaml.safe_load(text)
+            data = load_yaml(text)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -396,6 +442,65 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(str(path), [("", f"expected a mapping at the top level, got {type(data).__name__}")])
     return data
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """Safe YAML that refuses duplicate keys (naming the key and both lines)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                first = seen.setdefault(key, line)
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+            if first != line:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (lines {first} and {line})", key_node.start_mark
+                )
+        return super().construct_mapping(node, deep)
+
+
+def _expanded_size(node: yaml.Node, memo: dict[int, int], active: set[int]) -> int:
+    """Nodes ``node`` expands to, aliases counted at every use (shared nodes are computed once)."""
+    key = id(node)
+    if key in memo:
+        return memo[key]
+    if key in active:
+        raise yaml.YAMLError("a recursive alias (a node that contains itself)")
+    active.add(key)
+    if isinstance(node, yaml.MappingNode):
+        size = 1 + sum(_expanded_size(k, memo, active) + _expanded_size(v, memo, active) for k, v in node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        size = 1 + sum(_expanded_size(v, memo, active) for v in node.value)
+    else:
+        size = 1
+    active.discard(key)
+    memo[key] = size
+    return size
+
+
+def load_yaml(text: str) -> Any:
+    """Parse YAML safely: no tags that build Python objects, no duplicate keys, a bounded alias expansion.
+
+    Raises
+    ------
+    yaml.YAMLError
+        With a message naming the problem (and where, for syntax errors and duplicate keys).
+    """
+    loader = _StrictLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        size = _expanded_size(node, {}, set())
+        if size > MAX_YAML_NODES:
+            raise yaml.YAMLError(f"the document expands to {size} nodes through its aliases (limit {MAX_YAML_NODES})")
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
 
 
 def apply_overrides(data: dict[str, Any], overrides: Sequence[str], source: str = "--set") -> dict[str, Any]:
@@ -414,9 +519,10 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str], source: str 
         if not parts:
             raise ConfigError(source, [(item, "empty field path")])
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
+            value = load_yaml(raw) if raw.strip() else ""
         except yaml.YAMLError as exc:
-            raise ConfigError(source, [(key, f"cannot parse value {raw!r}: {exc}")]) from None
+            problem = getattr(exc, "problem", None) or str(exc)
+            raise ConfigError(source, [(key, f"cannot parse value {excerpt(raw)}: {problem}")]) from None
         node: Any = data
         for i, part in enumerate(parts[:-1]):
             nxt = parts[i + 1]
@@ -439,8 +545,19 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str], source: str 
     return data
 
 
-def _index(node: list, part: str, source: str, path: list[str]) -> int:
-    if not part.isdigit() or int(part) >= len(node):
+def _index(node: list[Any], part: str, source: str, path: list[str]) -> int:
+    if not part.isdigit():
+        where = ".".join(path[:-1]) or "<root>"
+        raise ConfigError(
+            source,
+            [
+                (
+                    ".".join(path),
+                    f"{where} is a list: give an item index (0 to {len(node) - 1}) after it, e.g. {where}.0, not {part!r}",
+                )
+            ],
+        )
+    if int(part) >= len(node):
         raise ConfigError(source, [(".".join(path), f"list index {part!r} out of range (list has {len(node)} items)")])
     return int(part)
 

@@ -23,11 +23,11 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from .batch import Job, Outcome, execute, one_line, variant
 from .colregs import Encounter, classify
-from .config import Scenario, apply_overrides, load_scenario, read_config_file
+from .config import Scenario, apply_overrides, load_scenario, read_config_file, safe_name
 from .errors import ConfigError, UsvlabError
 from .kinematics import course_velocity, wrap_angle
 from .registry import Registry
@@ -37,7 +37,7 @@ Range = tuple[float, float]
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 def _ordered(r: Range, what: str) -> Range:
@@ -71,13 +71,18 @@ class ObstacleDistribution(_Model):
 class MonteCarloSpec(_Model):
     """A Monte-Carlo batch: base scenario, sample count, seed, policies, obstacle distribution."""
 
-    name: str = Field(description="batch name")
+    name: str = Field(description="batch name; becomes a folder name (one path component)")
     base: str = Field(description="template name (see 'usvlab templates') or scenario file the samples start from")
     runs: int = Field(100, ge=1, description="number of samples")
     seed: int = Field(0, ge=0, description="seed of the sample generator")
     policies: list[str] = Field(default_factory=lambda: ["pvo", "vo", "sbg_srf"], min_length=1)
     overrides: list[str] = Field(default_factory=list, description="dotted=value overrides applied to the base")
     obstacles: ObstacleDistribution = Field(default_factory=ObstacleDistribution)
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, v: str) -> str:
+        return safe_name(v, "name")
 
 
 def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> MonteCarloSpec:
@@ -204,6 +209,12 @@ def run_batch(
             row.update(m)
         rows.append(row)
     frame = pd.DataFrame(rows)
+    from .metrics import Metrics
+
+    for col in Metrics.model_fields:  # every metric column exists, even when every run failed
+        if col not in frame.columns and col not in ("scenario", "avoidance", "min_distance_by_obstacle"):
+            frame[col] = np.nan
+    frame["status"] = frame["status"].fillna("ok")
     out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_path(out_dir / "runs.csv") as tmp:
         frame.to_csv(tmp, index=False)

@@ -756,6 +756,11 @@ class PVO(_VelocitySearch):
         """Closed-loop prediction, eqs. (11)-(12): the state when the heading change is accomplished."""
         res = self.rollout(eta, nu, speeds, courses, self.dt_pred, self.tolerance, self.max_steps)
         self.candidate_steps += res.steps
+        if not (np.isfinite(res.eta).all() and np.isfinite(res.nu).all()):
+            raise FloatingPointError(
+                "the closed-loop prediction diverged (non-finite predicted state): "
+                "the controller gains or the plant make the loop unstable"
+            )
         if self.params.post_manoeuvre_velocity == "predicted":
             vel = body_to_ned(res.eta[:, 2], res.nu)[:, :2]
         else:

@@ -29,12 +29,11 @@ if TYPE_CHECKING:  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _wrap(a: float) -> float:
-    # heading differences stay within a few turns: shift instead of a modulo
-    while a > math.pi:
-        a -= 2.0 * math.pi
-    while a <= -math.pi:
-        a += 2.0 * math.pi
-    return a
+    # to (-pi, pi]; a modulo, not a loop of shifts, so that huge or non-finite angles end (NaN stays NaN)
+    if -math.pi < a <= math.pi:
+        return a
+    r = (a + math.pi) % (2.0 * math.pi)  # in [0, 2 pi); NaN for NaN and infinities
+    return math.pi if r == 0.0 else r - math.pi
 
 
 # Taylor coefficients of sin and cos
