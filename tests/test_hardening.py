@@ -271,3 +271,70 @@ def test_mutated_scenarios_validate_or_fail_clearly(tmp_path, path, value, delet
     assert result.exit_code in (0, 2), result.output
     assert isinstance(result.exception, (SystemExit, type(None))), repr(result.exception)
     assert "Traceback" not in result.output
+
+
+def launch(usvlab_cmd, cwd, *args):
+    return subprocess.Popen([*usvlab_cmd, *map(str, args)], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(predicate, timeout=120.0):
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_interrupting_a_parallel_batch_keeps_what_finished_and_leaves_nothing_behind(usvlab_cmd, work, sig):
+    import signal
+
+    (work / "mc.yaml").write_text(f"name: mc_{sig}\nbase: paper/head_on\nruns: 60\npolicies: [pvo]\n")
+    out = work / "out"
+    proc = launch(usvlab_cmd, work, "montecarlo", "mc.yaml", "--out", out, "--workers", "2")
+    assert wait_for(lambda: len(list(out.glob("runs/*/pvo/metrics.json"))) >= 2), "no run finished"
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "finished and are kept" in err and "Traceback" not in err
+    rows = len((out / "runs.csv").read_text().splitlines()) - 1
+    assert 2 <= rows < 60
+    assert (out / "summary.md").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith((".tmp", ".old")) or ".tmp" in p.name]
+    left = subprocess.run(["pgrep", "-f", f"mc.yaml --out {out}"], capture_output=True, text=True)
+    assert left.stdout.strip() == "", "worker processes were left behind"
+
+
+@pytest.mark.slow
+def test_a_run_folder_belongs_to_one_run_at_a_time_and_holds_one_complete_run(usvlab_cmd, work):
+    first = cli(usvlab_cmd, work, "run", "base.yaml", "--out", "out/r", "--set", "duration=20")
+    assert first.returncode == 0 and (work / "out" / "r" / "trajectory.png").exists()
+    again = cli(usvlab_cmd, work, "run", "base.yaml", "--out", "out/r", "--set", "duration=10", "--no-figures")
+    assert again.returncode == 0
+    assert not list((work / "out" / "r").glob("*.png"))  # nothing of the earlier run stays beside the new one
+    assert yaml.safe_load((work / "out" / "r" / "config.yaml").read_text())["duration"] == 10.0
+    slow = launch(
+        usvlab_cmd,
+        work,
+        "run",
+        "base.yaml",
+        "--out",
+        "out/busy",
+        "--set",
+        "duration=2000",
+        "--no-figures",
+        "--set",
+        "engine.stop_at_goal=false",
+    )
+    try:
+        assert wait_for(lambda: (work / "out" / "busy" / ".usvlab.lock").exists(), timeout=60)
+        second = cli(usvlab_cmd, work, "run", "base.yaml", "--out", "out/busy", "--no-figures")
+        assert_clear_error(second, "in use by another usvlab run")
+    finally:
+        slow.kill()
+        slow.communicate()
+    assert nothing_outside(work)

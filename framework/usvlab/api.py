@@ -36,7 +36,7 @@ from .engine import simulate
 from .errors import UsvlabError
 from .metrics import Metrics, compute_metrics
 from .registry import Registry, default_registry
-from .storage import atomic_path, atomic_write_json
+from .storage import atomic_path, atomic_write_json, folder_lock, replaced_folder
 
 #: The paper's scenarios in its order (Tables 3-4).
 PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
@@ -59,19 +59,20 @@ class RunResult:
     def save(self, out_dir: str | Path, *, figures: bool = True) -> Path:
         """Write ``config.yaml``, ``trajectory.parquet``, figures and ``metrics.json`` to ``out_dir``.
 
-        Every file is written atomically; ``metrics.json`` comes last, so its presence means
-        the run's outputs are complete.
+        The run is written into a fresh folder that then replaces ``out_dir`` whole (no file of
+        an earlier run stays beside the new ones); every file is flushed to disk first.
         """
-        out = Path(out_dir)
-        dump_scenario(self.scenario, out / "config.yaml")
-        with atomic_path(out / "trajectory.parquet") as tmp:
-            self.trajectory.to_parquet(tmp, index=False)
-        if figures:
-            from .plotting import save_run_figures
+        final = Path(out_dir)
+        with replaced_folder(final) as out:
+            dump_scenario(self.scenario, out / "config.yaml")
+            with atomic_path(out / "trajectory.parquet") as tmp:
+                self.trajectory.to_parquet(tmp, index=False)
+            if figures:
+                from .plotting import save_run_figures
 
-            save_run_figures([(self.scenario.component("avoidance").kind, self.trajectory)], self.scenario, out)
-        atomic_write_json(out / "metrics.json", self.metrics.model_dump(mode="json"))
-        return out
+                save_run_figures([(self.scenario.component("avoidance").kind, self.trajectory)], self.scenario, out)
+            atomic_write_json(out / "metrics.json", self.metrics.model_dump(mode="json"))
+        return final
 
 
 def load(
@@ -152,15 +153,17 @@ def compare(
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """The same scenario with each policy: each run's outputs, ``metrics.md``/``.csv`` and overlaid figures."""
     registry = _registry(registry)
-    return compare_batch(
-        scenario,
-        check_policies(policies, registry),
-        Path(out_dir),
-        registry=registry,
-        workers=workers or default_workers(),
-        figures=figures,
-        policy_overrides=policy_overrides,
-    )
+    policies = check_policies(policies, registry)
+    with folder_lock(out_dir):
+        return compare_batch(
+            scenario,
+            policies,
+            Path(out_dir),
+            registry=registry,
+            workers=workers or default_workers(),
+            figures=figures,
+            policy_overrides=policy_overrides,
+        )
 
 
 def sweep(
@@ -175,15 +178,11 @@ def sweep(
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Every combination of the ``vary`` items (``dotted.path=v1,v2,...``) with every policy."""
     registry = _registry(registry)
-    return sweep_batch(
-        scenario,
-        check_policies(policies, registry),
-        parse_vary(vary),
-        Path(out_dir),
-        registry=registry,
-        workers=workers or default_workers(),
-        figures=figures,
-    )
+    policies, axes = check_policies(policies, registry), parse_vary(vary)
+    with folder_lock(out_dir):
+        return sweep_batch(
+            scenario, policies, axes, Path(out_dir), registry=registry, workers=workers or default_workers(), figures=figures
+        )
 
 
 def paper(
@@ -220,14 +219,16 @@ def paper(
     policies = check_policies(policies, registry)
     out = Path(out_dir)
     frames, outcomes = [], []
-    for folder in folders:
-        for name in PAPER_ORDER:
-            sc = load_scenario(template_path(f"{folder}/{name}"), registry=registry)
-            o, frame = compare(sc, policies, out / sc.name, registry=registry, workers=workers, figures=figures)
-            frames.append(frame)
-            outcomes += o
-    summary = pd.concat(frames, ignore_index=True) if frames else metrics_frame([])
-    write_tables(summary, out, "summary")
+    try:
+        for folder in folders:
+            for name in PAPER_ORDER:
+                sc = load_scenario(template_path(f"{folder}/{name}"), registry=registry)
+                o, frame = compare(sc, policies, out / sc.name, registry=registry, workers=workers, figures=figures)
+                frames.append(frame)
+                outcomes += o
+    finally:  # also when interrupted: the summary of what finished
+        summary = pd.concat(frames, ignore_index=True) if frames else metrics_frame([])
+        write_tables(summary, out, "summary")
     return outcomes, summary
 
 
@@ -248,15 +249,16 @@ def montecarlo(
     spec = load_spec(spec_path, overrides)
     check_policies(spec.policies, registry)
     out = Path(out_dir) if out_dir is not None else Path("runs") / "montecarlo" / spec.name
-    outcomes, summary = run_batch(
-        spec,
-        out,
-        registry=registry,
-        workers=workers or default_workers(),
-        figures=figures,
-        relative_to=Path(spec_path).parent,
-        progress=progress,
-    )
+    with folder_lock(out):
+        outcomes, summary = run_batch(
+            spec,
+            out,
+            registry=registry,
+            workers=workers or default_workers(),
+            figures=figures,
+            relative_to=Path(spec_path).parent,
+            progress=progress,
+        )
     return outcomes, summary, out
 
 

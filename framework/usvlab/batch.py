@@ -25,7 +25,7 @@ import pandas as pd
 from .config import Scenario, apply_overrides, folder_label, load_yaml, resolve_scenario
 from .errors import UsvlabError
 from .registry import Registry
-from .storage import atomic_path, atomic_write_text
+from .storage import atomic_path, atomic_write_text, replaced_folder
 
 #: Columns of the Markdown comparison table, in order (``metrics.csv`` holds every metric).
 TABLE_COLUMNS = [
@@ -91,9 +91,26 @@ class Outcome:
 _WORKER_REGISTRY: Registry | None = None
 
 
+class Interrupted(UsvlabError):
+    """A batch stopped by Ctrl-C or SIGTERM; ``outcomes`` holds every job, the unfinished ones as failed."""
+
+    def __init__(self, outcomes: list[Outcome]) -> None:
+        self.outcomes = outcomes
+        done = sum(o.ok or o.error != INTERRUPTED for o in outcomes)
+        super().__init__(f"interrupted: {done} of {len(outcomes)} run(s) finished and are kept")
+
+
+INTERRUPTED = "interrupted before it finished"
+
+
 def _init_worker(registry: Registry) -> None:
+    import signal
+    import sys
+
     global _WORKER_REGISTRY
     _WORKER_REGISTRY = registry
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; a worker stops when told to
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # unwinds, so no temporary file stays behind
 
 
 def _run_job(job: Job, figures: bool, registry: Registry | None = None) -> tuple[dict[str, Any] | None, str | None]:
@@ -113,7 +130,8 @@ def _run_job(job: Job, figures: bool, registry: Registry | None = None) -> tuple
         except Exception as exc:  # a bug in a component must not take the batch down
             msg = f"{type(exc).__name__}: {exc}"
             detail = f"{msg}\n\n{traceback.format_exc()}"
-    atomic_write_text(job.out_dir / "error.txt", detail + "\n")
+    with replaced_folder(job.out_dir) as out:
+        atomic_write_text(out / "error.txt", detail + "\n")
     return None, msg
 
 
@@ -136,20 +154,51 @@ def execute(
     """
     workers = max(1, min(workers, len(jobs)))
     total = len(jobs)
-    results: list[tuple[dict[str, Any] | None, str | None]] = [(None, "not run")] * total
-    if workers == 1:
-        for i, job in enumerate(jobs):
-            results[i] = _run_job(job, figures, registry)
-            if progress:
-                progress(i + 1, total)
-    else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(registry,)) as pool:
-            futures = {pool.submit(_run_job, job, figures): i for i, job in enumerate(jobs)}
-            for done, fut in enumerate(as_completed(futures), 1):
-                results[futures[fut]] = fut.result()
+    results: list[tuple[dict[str, Any] | None, str | None]] = [(None, INTERRUPTED)] * total
+    try:
+        if workers == 1:
+            for i, job in enumerate(jobs):
+                results[i] = _run_job(job, figures, registry)
                 if progress:
-                    progress(done, total)
+                    progress(i + 1, total)
+        else:
+            _run_in_pool(jobs, registry, workers, figures, progress, results)
+    except KeyboardInterrupt:
+        raise Interrupted(_outcomes(jobs, results)) from None
+    return _outcomes(jobs, results)
+
+
+def _outcomes(jobs: Sequence[Job], results: Sequence[tuple[dict[str, Any] | None, str | None]]) -> list[Outcome]:
     return [Outcome(j.name, j.avoidance, j.out_dir, m, err) for j, (m, err) in zip(jobs, results)]
+
+
+def _run_in_pool(
+    jobs: Sequence[Job],
+    registry: Registry,
+    workers: int,
+    figures: bool,
+    progress: Callable[[int, int], None] | None,
+    results: list[tuple[dict[str, Any] | None, str | None]],
+) -> None:
+    """Run the jobs on a process pool; on Ctrl-C (or SIGTERM, turned into one) stop the workers at once."""
+    import multiprocessing
+
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(registry,))
+    try:
+        futures = {pool.submit(_run_job, job, figures): i for i, job in enumerate(jobs)}
+        for done, fut in enumerate(as_completed(futures), 1):
+            results[futures[fut]] = fut.result()
+            if progress:
+                progress(done, len(jobs))
+    except KeyboardInterrupt:
+        pool.shutdown(wait=False, cancel_futures=True)
+        children = multiprocessing.active_children()
+        for child in children:
+            child.terminate()
+        for child in children:
+            child.join(timeout=10)
+        raise
+    pool.shutdown()
 
 
 def variant(
@@ -260,9 +309,13 @@ def compare(
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Run the policies, write every run, the comparison tables and the overlaid figures."""
     out_dir = Path(out_dir)
-    outcomes = run_policies(
-        scenario, policies, out_dir, registry=registry, workers=workers, figures=figures, policy_overrides=policy_overrides
-    )
+    try:
+        outcomes = run_policies(
+            scenario, policies, out_dir, registry=registry, workers=workers, figures=figures, policy_overrides=policy_overrides
+        )
+    except Interrupted as exc:  # keep the table of what finished
+        write_tables(metrics_frame(exc.outcomes), out_dir)
+        raise
     frame = metrics_frame(outcomes)
     write_tables(frame, out_dir)
     ok = [o for o in outcomes if o.ok]
@@ -332,7 +385,18 @@ def sweep(
                 )
             )
             settings.append(dict(zip(keys, combo)))
-    outcomes = execute(jobs, registry, workers=workers, figures=figures)
+    try:
+        outcomes = execute(jobs, registry, workers=workers, figures=figures)
+    except Interrupted as exc:  # keep the table of what finished
+        _sweep_tables(exc.outcomes, keys, settings, out_dir)
+        raise
+    return outcomes, _sweep_tables(outcomes, keys, settings, out_dir)
+
+
+def _sweep_tables(
+    outcomes: Sequence[Outcome], keys: Sequence[str], settings: Sequence[dict[str, Any]], out_dir: Path
+) -> pd.DataFrame:
+    """``sweep.csv`` and ``sweep.md`` of the outcomes."""
     frame = metrics_frame(outcomes)
     frame.insert(2, "setting", [o.out_dir.parent.name for o in outcomes])
     for i, k in enumerate(keys):
@@ -344,7 +408,7 @@ def sweep(
     names = dict(TABLE_COLUMNS) | {k: k.rsplit(".", 1)[-1] for k in keys}
     view = view[[c for c in md_cols if c in view.columns]]
     atomic_write_text(out_dir / "sweep.md", markdown_table_of(view, names))
-    return outcomes, frame
+    return frame
 
 
 INTEGER_COLUMNS = {"course_alterations", "small_alterations"}

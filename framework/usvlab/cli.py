@@ -11,6 +11,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
+from .batch import Interrupted
 from .errors import ConfigError, SimulationError, UsvlabError
 from .families import FAMILIES
 
@@ -28,6 +29,10 @@ PoliciesOpt = Annotated[str, typer.Option(help="comma-separated avoidance polici
 FiguresOpt = Annotated[bool, typer.Option(help="write the PNG figures")]
 
 
+#: Exit code after Ctrl-C or SIGTERM (128 + SIGINT, as a shell reports it).
+INTERRUPTED_EXIT = 130
+
+
 def _fail(message: str, code: int) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
@@ -40,6 +45,10 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
+        except Interrupted as exc:
+            _fail(f"{exc}; the tables hold them", INTERRUPTED_EXIT)
+        except KeyboardInterrupt:
+            _fail("interrupted", INTERRUPTED_EXIT)
         except ConfigError as exc:
             _fail(str(exc), 2)
         except SimulationError as exc:
@@ -104,11 +113,13 @@ def run(
 ) -> None:
     """Run one scenario and write config.yaml, trajectory.parquet, metrics.json and figures."""
     from . import api
+    from .storage import folder_lock
 
     sc = api.load(scenario, set_ or [], kinds=kinds)
-    result = api.run(sc)
     out = out or Path("runs") / sc.name
-    result.save(out, figures=figures)
+    with folder_lock(out):  # a second run into the same folder is refused, not mixed in
+        result = api.run(sc)
+        result.save(out, figures=figures)
     m = result.metrics
     dmin = "n/a" if m.min_distance is None else f"{m.min_distance:.2f} m"
     goal = f"reached at {m.time_to_goal:.1f} s" if m.reached_goal and m.time_to_goal is not None else "not reached"
@@ -373,8 +384,15 @@ def check(
         raise typer.Exit(1)
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt  # SIGTERM stops a command the way Ctrl-C does: cleanly, keeping what finished
+
+
 def main() -> None:
     """Console-script entry point."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _terminate)
     app()
 
 

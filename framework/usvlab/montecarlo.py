@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .batch import Job, Outcome, execute, one_line, variant
+from .batch import INTERRUPTED, Interrupted, Job, Outcome, execute, one_line, variant
 from .colregs import Encounter, classify
 from .config import Scenario, apply_overrides, load_scenario, read_config_file, safe_name
 from .errors import ConfigError, UsvlabError
@@ -194,8 +194,19 @@ def run_batch(
                 jobs.append(Job(s.name, pol, where, scenario=variant(s, registry, avoidance=pol)))
             except UsvlabError as exc:
                 jobs.append(Job(s.name, pol, where, error=str(exc)))
-    outcomes = execute(jobs, registry, workers=workers, figures=figures, progress=progress)
     labels = {s.name: encounter_label(s) for s in samples}
+    try:
+        outcomes = execute(jobs, registry, workers=workers, figures=figures, progress=progress)
+    except Interrupted as exc:  # the summary of what finished
+        _write_batch(spec, [o for o in exc.outcomes if o.error != INTERRUPTED], labels, base, out_dir)
+        raise
+    return outcomes, _write_batch(spec, outcomes, labels, base, out_dir)
+
+
+def _write_batch(
+    spec: MonteCarloSpec, outcomes: Sequence[Outcome], labels: dict[str, str], base: Scenario, out_dir: Path
+) -> pd.DataFrame:
+    """``runs.csv``, ``summary.csv``, ``summary.md`` and the figure of the outcomes; returns the summary."""
     rows = []
     for o in outcomes:
         row: dict[str, Any] = {"sample": o.scenario, "avoidance": o.avoidance, "encounter": labels[o.scenario]}
@@ -208,7 +219,7 @@ def run_batch(
             m.pop("avoidance")
             row.update(m)
         rows.append(row)
-    frame = pd.DataFrame(rows)
+    frame = pd.DataFrame(rows, columns=["sample", "avoidance", "encounter", "status"] if not rows else None)
     from .metrics import Metrics
 
     for col in Metrics.model_fields:  # every metric column exists, even when every run failed
@@ -224,7 +235,7 @@ def run_batch(
     atomic_write_text(out_dir / "summary.md", summary_markdown(spec, summary, frame))
     if (frame["status"] == "ok").any():
         plot_distributions(frame, spec.policies, base.evaluation.d_min, out_dir / "min_distance.png")
-    return outcomes, summary
+    return summary
 
 
 def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
