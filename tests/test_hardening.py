@@ -325,7 +325,7 @@ def test_a_run_folder_belongs_to_one_run_at_a_time_and_holds_one_complete_run(us
         "--out",
         "out/busy",
         "--set",
-        "duration=2000",
+        "duration=20000",
         "--no-figures",
         "--set",
         "engine.stop_at_goal=false",
