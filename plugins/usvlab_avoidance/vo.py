@@ -548,7 +548,7 @@ class _VelocitySearch(AvoidancePolicy):
             v_i = course_velocity(np.array([speed]), np.array([heading]))
         if p.use_compiled:
             return kernels.risk_per_obstacle(
-                p_i[0], v_i[0], float(t_i[0]), obstacles.position, obstacles.velocity, d_min, p.t_max
+                p_i[0], v_i[0], float(t_i[0]), obstacles.position, obstacles.velocity, d_min, t_max
             )
         p_obs = obstacles.position + obstacles.velocity * t_i[0]
         dist = np.hypot(p_i[0, 0] - p_obs[:, 0], p_i[0, 1] - p_obs[:, 1])
