@@ -98,7 +98,7 @@ from usvlab import (
 )
 from usvlab.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
 from usvlab.cpa import collision_risk, cpa
-from usvlab.kinematics import body_to_ned, course_velocity, ned_velocity, wrap_angle
+from usvlab.kinematics import body_to_ned, course_velocity, ned_velocity, relative_bearing, wrap_angle
 
 from . import kernels
 from .velocity_obstacle import (
@@ -370,7 +370,9 @@ class _VelocitySearch(AvoidancePolicy):
         u_d, psi_d = float(command.speed[0]), float(command.heading[0])
         names = obstacles.names
         v_own = ned_velocity(eta, nu)
-        risk_each = self.risk_each(eta, nu, obstacles, u_d, psi_d)
+        # the guidance command predicted once: the risk check and the hand-back's margin checks share it
+        prediction = self.predict(eta, nu, np.array([u_d]), np.array([psi_d]))
+        risk_each = self.risk_each(prediction, obstacles, u_d, psi_d)
         if self.episode is None and not risk_each.any():
             if self._latched:
                 self._release(eta, v_own, obstacles, risk_each)
@@ -390,8 +392,8 @@ class _VelocitySearch(AvoidancePolicy):
             d_h, t_h = p.d_min + p.handback_margin, p.t_max + p.handback_time_margin
             margin_free = not (
                 (
-                    self.risk_each(eta, nu, obstacles, u_d, psi_d, d_h, t_h)
-                    | self.risk_each(eta, nu, obstacles, u_d, psi_d, d_h, t_h, True)
+                    self.risk_each(prediction, obstacles, u_d, psi_d, d_h, t_h)
+                    | self.risk_each(prediction, obstacles, u_d, psi_d, d_h, t_h, True)
                 )
                 & acting
             ).any()
@@ -492,8 +494,6 @@ class _VelocitySearch(AvoidancePolicy):
 
     def _in_stern_sector(self, eta: Array, obstacles: Obstacles) -> np.ndarray:
         """Per obstacle: seen more than 22.5 deg abaft the own beam (the sectors' stern sector)."""
-        from usvlab.kinematics import relative_bearing
-
         bearing = np.degrees(np.atleast_1d(relative_bearing(eta[:2], eta[2], obstacles.position)))
         lo = self.params.sectors.stern_sector_deg
         return np.asarray((bearing >= lo) & (bearing <= 360.0 - lo))
@@ -508,8 +508,6 @@ class _VelocitySearch(AvoidancePolicy):
     def _no_port_turn(self, eta: Array, obstacles: Obstacles, codes: np.ndarray, acting: np.ndarray) -> np.ndarray:
         """Obstacles for which an alteration to port is not allowed: give-way head-on and crossing
         (rules 14-15), and stand-on vessels acting for a target on the own port side (rule 17(c))."""
-        from usvlab.kinematics import relative_bearing
-
         bearing = np.atleast_1d(relative_bearing(eta[:2], eta[2], obstacles.position))
         port = bearing > math.pi
         out = np.zeros(len(obstacles), dtype=bool)
@@ -529,8 +527,7 @@ class _VelocitySearch(AvoidancePolicy):
 
     def risk_each(
         self,
-        eta: Array,
-        nu: Array,
+        prediction: tuple[Array, Array, Array],
         obstacles: Obstacles,
         speed: float,
         heading: float,
@@ -538,18 +535,17 @@ class _VelocitySearch(AvoidancePolicy):
         t_max: float | None = None,
         steady: bool = False,
     ) -> np.ndarray:
-        """Eqs. (14)-(15) for one candidate, per obstacle ``(m,)``, by the policy's own prediction (by default with
-        the policy's ``d_min`` and ``t_max``); ``steady``: with the candidate's own velocity after the manoeuvre."""
+        """Eqs. (14)-(15) for one candidate, per obstacle ``(m,)``, from the policy's own ``prediction`` of it
+        (``predict`` of the one-row candidate ``speed``, ``heading``), by default with the policy's ``d_min``
+        and ``t_max``; ``steady``: with the candidate's own velocity after the manoeuvre."""
         p = self.params
         d_min = p.d_min if d_min is None else d_min
         t_max = p.t_max if t_max is None else t_max
-        t_i, p_i, v_i = self.predict(eta, nu, np.array([speed]), np.array([heading]))
+        t_i, p_i, v_i = prediction
         if steady:
             v_i = course_velocity(np.array([speed]), np.array([heading]))
         if p.use_compiled:
-            return kernels.risk_per_obstacle(
-                p_i[0], v_i[0], float(t_i[0]), obstacles.position, obstacles.velocity, d_min, t_max
-            )
+            return kernels.risk_per_obstacle(p_i[0], v_i[0], float(t_i[0]), obstacles.position, obstacles.velocity, d_min, t_max)
         p_obs = obstacles.position + obstacles.velocity * t_i[0]
         dist = np.hypot(p_i[0, 0] - p_obs[:, 0], p_i[0, 1] - p_obs[:, 1])
         t_cpa, d_cpa = cpa(p_i[0][None, :], v_i[0][None, :], p_obs, obstacles.velocity)
