@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -92,19 +92,19 @@ class LOS(GuidanceLaw):
 
     def cross_track(self, eta: Array) -> tuple[float, Array]:
         """Path angle and signed cross-track error of the active leg for ``eta`` ``(n, 3)``."""
+        return self._leg_error(eta[:, 0], eta[:, 1])
+
+    def _leg_error(self, x: Any, y: Any) -> tuple[float, Any]:
+        """Path angle of the active leg and the cross-track error of ``(x, y)``: plain floats or arrays."""
         a, b = self.route[self._k - 1], self.route[self._k]
         psi_p = math.atan2(b[1] - a[1], b[0] - a[0])
-        e = -(eta[:, 0] - a[0]) * math.sin(psi_p) + (eta[:, 1] - a[1]) * math.cos(psi_p)
-        return psi_p, e
+        return psi_p, -(x - a[0]) * math.sin(psi_p) + (y - a[1]) * math.cos(psi_p)
 
     def guide(self, t: float, eta: Array, nu: Array) -> GuidanceCommand:
         """Eq. (17) for every row of ``eta`` ``(n, 3)``."""
         stop = self._finished and self.params.after_last == "stop"
         if eta.shape[0] == 1:  # the engine's own step: plain floats (the same arithmetic as the batch path)
-            a, b = self.route[self._k - 1], self.route[self._k]
-            x, y = float(eta[0, 0]), float(eta[0, 1])
-            psi_p = math.atan2(b[1] - a[1], b[0] - a[0])
-            e1 = -(x - a[0]) * math.sin(psi_p) + (y - a[1]) * math.cos(psi_p)
+            psi_p, e1 = self._leg_error(float(eta[0, 0]), float(eta[0, 1]))
             heading = usvlab.wrap_angle(psi_p + math.atan(-e1 / self.params.lookahead))
             return GuidanceCommand(np.array([0.0 if stop else self.speed]), np.array([heading]), np.zeros(1), np.array([e1]))
         psi_p, e = self.cross_track(eta)
