@@ -56,8 +56,11 @@ class RunResult:
     trajectory: pd.DataFrame
     metrics: Metrics
 
-    def save(self, out_dir: str | Path, *, figures: bool = True) -> Path:
+    def save(self, out_dir: str | Path, *, figures: bool = True, metrics: Mapping[str, Any] | None = None) -> Path:
         """Write ``config.yaml``, ``trajectory.parquet``, figures and ``metrics.json`` to ``out_dir``.
+
+        ``metrics`` (the values of the metric plugins) replaces the run's core metrics in
+        ``metrics.json`` when given.
 
         The run is written into a fresh folder that then replaces ``out_dir`` whole (no file of
         an earlier run stays beside the new ones); every file is flushed to disk first.
@@ -71,8 +74,22 @@ class RunResult:
                 from .plotting import save_run_figures
 
                 save_run_figures([(self.scenario.component("avoidance").kind, self.trajectory)], self.scenario, out)
-            atomic_write_json(out / "metrics.json", self.metrics.model_dump(mode="json"))
+            data = self.metrics.model_dump(mode="json") if metrics is None else _json_safe(dict(metrics))
+            atomic_write_json(out / "metrics.json", data)
         return final
+
+
+def _json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as ``None`` (JSON has no NaN)."""
+    import math
+
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def load(
@@ -347,3 +364,175 @@ def summarise_ablation(runs: pd.DataFrame) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
+
+
+@dataclass
+class BatchResult:
+    """What :func:`batch` did: every run's outcome, the store's table, and the counts."""
+
+    outcomes: list[Outcome]
+    results: pd.DataFrame
+    out_dir: Path
+    skipped: int
+    store_seconds: float
+
+    @property
+    def failed(self) -> list[Outcome]:
+        """The runs that failed in this invocation or earlier ones kept in the store."""
+        return [o for o in self.outcomes if not o.ok]
+
+
+def batch(
+    sources: Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    policies: Sequence[str] = ("pvo", "vo", "sbg_srf"),
+    registry: Registry | None = None,
+    executor: str = "local",
+    executor_params: Mapping[str, Any] | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    keep_runs: bool = False,
+    figures: bool = False,
+    metrics: Sequence[str] | Mapping[str, Mapping[str, Any]] | None = None,
+    overrides: Sequence[str] = (),
+    progress: Any = None,
+) -> BatchResult:
+    """Every scenario of the sources (folders, suite manifests, files) with every policy, into a store.
+
+    Writes ``out_dir/results.parquet`` (one row per run, appended as runs finish),
+    ``out_dir/batch.json`` (what was asked) and, with ``keep_runs``, every run's outputs under
+    ``out_dir/runs/<scenario>/<policy>``.  With ``resume`` the runs already in the store (by
+    config hash) are not run again; failed ones are.
+
+    Parameters
+    ----------
+    executor, executor_params
+        The executor plugin and its parameters (``workers`` defaults to ``workers``).
+    overrides
+        ``dotted=value`` overrides applied to every scenario (after switching the policy).
+    """
+    import platform
+
+    from . import __version__
+    from .batch import Job, execute, variant
+    from .extensions import Executor
+    from .store import ResultStore
+    from .suite import expand
+
+    registry = _registry(registry)
+    policies = check_policies(policies, registry)
+    out = Path(out_dir)
+    params = {**({"workers": workers} if workers else {}), **(executor_params or {})}
+    cls = registry.get("executor", executor)
+    ex = registry.build(Executor, executor, {k: v for k, v in params.items() if k in cls.Params.model_fields})
+    scenarios = expand(sources, registry)
+    if not scenarios:
+        raise UsvlabError("the suites hold no scenarios")
+    with folder_lock(out):
+        store = ResultStore(out, resume=resume, overwrite=overwrite)
+        jobs = []
+        for suite, sc in scenarios:
+            for pol in policies:
+                where = out / "runs" / sc.name / pol if (keep_runs or figures) else None
+                try:
+                    built = variant(sc, registry, avoidance=pol, overrides=overrides, source=f"{sc.name} [{pol}]")
+                    jobs.append(Job(sc.name, pol, where, scenario=built, tags={"suite": suite}))
+                except UsvlabError as exc:
+                    jobs.append(Job(sc.name, pol, where, error=str(exc), tags={"suite": suite}))
+        done = store.done() if resume else set()
+        skipped = sum(j.key in done for j in jobs)
+        atomic_write_json(
+            out / "batch.json",
+            {
+                "sources": [str(s) for s in sources],
+                "policies": list(policies),
+                "overrides": list(overrides),
+                "executor": ex.describe(),
+                "runs": len(jobs),
+                "scenarios": len(scenarios),
+                "usvlab": __version__,
+                "python": platform.python_version(),
+            },
+        )
+        outcomes = execute(
+            jobs, registry, executor=ex, figures=figures, metrics=metrics, store=store, skip=done, progress=progress
+        )
+        return BatchResult(outcomes, store.frame(), out, skipped, store.flush_seconds)
+
+
+def generate(
+    kind: str,
+    out_dir: str | Path,
+    *,
+    count: int = 10,
+    seed: int = 0,
+    params: Mapping[str, Any] | None = None,
+    registry: Registry | None = None,
+) -> list[Path]:
+    """Write ``count`` scenarios of generator ``kind`` drawn from ``seed`` to ``out_dir`` (one YAML each).
+
+    The folder is replaced whole, so it holds exactly this suite; the files are the same on any
+    machine for the same arguments.
+    """
+    from .suite import generated
+
+    registry = _registry(registry)
+    scenarios = generated(kind, count, seed, dict(params or {}), registry)
+    out = Path(out_dir)
+    paths = []
+    with replaced_folder(out) as tmp:
+        for sc in scenarios:
+            dump_scenario(sc, tmp / f"{sc.name}.yaml")
+            paths.append(out / f"{sc.name}.yaml")
+    return paths
+
+
+def recompute_metrics(
+    store_dir: str | Path,
+    *,
+    metrics: Sequence[str] | Mapping[str, Mapping[str, Any]] | None = None,
+    registry: Registry | None = None,
+) -> pd.DataFrame:
+    """Compute metric plugins again on the kept runs of a store, without simulating them again.
+
+    Reads each ``runs/<scenario>/<policy>/`` (``config.yaml``, ``trajectory.parquet``), rewrites
+    its ``metrics.json`` and the run's row of ``results.parquet``; returns the table.
+
+    Raises
+    ------
+    UsvlabError
+        If the store has no table or no kept runs (``usvlab batch --keep-runs``).
+    """
+    import json
+    import math
+
+    from .batch import config_hash, metric_plugins
+    from .extensions import RunRecord
+    from .metrics import evaluate_metrics
+    from .store import ResultStore
+
+    registry = _registry(registry)
+    root = Path(store_dir)
+    chosen = metric_plugins(registry, metrics)
+    with folder_lock(root):
+        store = ResultStore(root, resume=True)
+        if not len(store):
+            raise UsvlabError(f"{root} holds no results table; run 'usvlab batch ... --out {root} --keep-runs' first")
+        folders = sorted(p.parent for p in (root / "runs").glob("*/*/trajectory.parquet"))
+        if not folders:
+            raise UsvlabError(f"{root} keeps no runs (runs/<scenario>/<policy>/): they are kept with 'usvlab batch --keep-runs'")
+        updates = []
+        for folder in folders:
+            sc = load_scenario(folder / "config.yaml", registry=registry)
+            key = config_hash(sc)
+            if store.row(key) is None:
+                continue  # a run folder of another batch
+            record = RunRecord(sc, pd.read_parquet(folder / "trajectory.parquet"), math.nan, registry)
+            values = evaluate_metrics(record, chosen)
+            old = json.loads((folder / "metrics.json").read_text()) if (folder / "metrics.json").exists() else {}
+            atomic_write_json(folder / "metrics.json", _json_safe({**old, **values}))
+            updates.append({"config_hash": key, **values})
+        store.update(updates)
+        return store.frame()

@@ -1,31 +1,44 @@
-"""Many runs at once: policies compared on one scenario, parameter sweeps, failures recorded.
+"""The batch engine: many runs, one way, for every multi-run command.
 
-A batch is a list of :class:`Job` (a resolved scenario and its output folder); :func:`execute`
-runs them in worker processes (``concurrent.futures``) that use the registry of the caller, so
-components registered from Python take part.  A run that fails (a numerical blow-up, a
-component error) is recorded with its reason in the table and an ``error.txt`` in its folder;
-a job whose scenario could not even be built carries that reason; the others go on.
+A batch is a list of :class:`Job` (a resolved scenario, the policy's name for tables, where the
+run's outputs go if they are kept).  :func:`execute` hands them to an executor plugin (a local
+process pool by default, Dask for clusters; :mod:`usvlab.extensions`), computes the metric
+plugins on each finished run in the worker, and turns every run into one row: identification,
+status and error, config hash, seed, versions, wall time, then every metric.  Rows go to an
+optional :class:`usvlab.store.ResultStore` as they arrive.  A run that fails (a numerical
+blow-up, a component error, a metric error) becomes a row with its reason, and an
+``error.txt`` in its folder if it has one; the others go on.  Ctrl-C or SIGTERM stop the
+executor at once, keep every finished row and raise :class:`Interrupted`.
+
+``compare``, ``sweep``, ``paper``, ``montecarlo``, ``ablation`` and ``batch`` all run through
+:func:`execute`.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import itertools
+import json
 import math
 import os
+import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from .config import Scenario, apply_overrides, folder_label, load_yaml, resolve_scenario
 from .errors import UsvlabError
+from .extensions import Executor, Metric
 from .registry import Registry
 from .storage import atomic_path, atomic_write_text, replaced_folder
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .store import ResultStore
 
 #: Columns of the Markdown comparison table, in order (``metrics.csv`` holds every metric).
 TABLE_COLUMNS = [
@@ -47,6 +60,12 @@ TABLE_COLUMNS = [
 ]
 
 
+def config_hash(scenario: Scenario) -> str:
+    """A stable key of a resolved scenario: SHA-256 of its canonical JSON, 16 hex digits."""
+    text = json.dumps(scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 @dataclass(frozen=True)
 class Job:
     """One run of a batch: what to run (or why it cannot be built) and where its outputs go.
@@ -56,39 +75,48 @@ class Job:
     name
         The scenario's name, for tables.
     avoidance
-        The avoidance policy's kind, for tables.
+        The avoidance policy's kind (or a variant's label), for tables.
     out_dir
-        The run's output folder.
+        The run's output folder; ``None``: the run's outputs are not kept (its row is).
     scenario
         The resolved scenario, ``None`` if it could not be built.
     error
         Why it could not be built.
+    tags
+        Extra columns of the run's row (e.g. the suite it came from).
     """
 
     name: str
     avoidance: str
-    out_dir: Path
+    out_dir: Path | None
     scenario: Scenario | None = None
     error: str | None = None
+    tags: Mapping[str, Any] = field(default_factory=dict)
+
+    @functools.cached_property
+    def key(self) -> str:
+        """The run's config hash (of the scenario; of the name, policy and error if it could not be built)."""
+        if self.scenario is not None:
+            return config_hash(self.scenario)
+        text = json.dumps([self.name, self.avoidance, self.error])
+        return "unbuilt-" + hashlib.sha256(text.encode()).hexdigest()[:8]
 
 
 @dataclass
 class Outcome:
-    """One run of a batch: its metrics, or why it failed."""
+    """One run of a batch: its metric values, or why it failed, and its whole row."""
 
     scenario: str
     avoidance: str
-    out_dir: Path
+    out_dir: Path | None
     metrics: dict[str, Any] | None = None
     error: str | None = None
+    row: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         """The run finished and its outputs are written."""
         return self.error is None
-
-
-_WORKER_REGISTRY: Registry | None = None
 
 
 class Interrupted(UsvlabError):
@@ -103,41 +131,105 @@ class Interrupted(UsvlabError):
 INTERRUPTED = "interrupted before it finished"
 
 
-def _init_worker(registry: Registry) -> None:
-    import signal
-    import sys
-
-    global _WORKER_REGISTRY
-    _WORKER_REGISTRY = registry
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; a worker stops when told to
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # unwinds, so no temporary file stays behind
+def default_workers() -> int:
+    """One worker process per core."""
+    return max(1, os.cpu_count() or 1)
 
 
-def _run_job(job: Job, figures: bool, registry: Registry | None = None) -> tuple[dict[str, Any] | None, str | None]:
+MetricChoice = Sequence[str] | Mapping[str, Mapping[str, Any]] | None
+
+
+def metric_plugins(registry: Registry, choice: MetricChoice = None) -> list[Metric]:
+    """The metric plugins to compute: every registered one (``None``), the kinds named, or ``{kind: params}``."""
+    if choice is None:
+        items: list[tuple[str, Mapping[str, Any]]] = [(k, {}) for k in registry.names("metric")]
+        items.sort(key=lambda kp: kp[0] != "core")  # core first: its columns lead the table
+    elif isinstance(choice, Mapping):
+        items = [(k, dict(v)) for k, v in choice.items()]
+    else:
+        items = [(k, {}) for k in choice]
+    return [registry.build(Metric, k, p) for k, p in items]
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker receives: one job and how to run it (picklable; the registry travels as its recipe)."""
+
+    job: Job
+    registry: Registry
+    metrics: tuple[Metric, ...]
+    figures: bool
+
+
+_VERSIONS: dict[tuple[int, tuple[tuple[str, str], ...]], str] = {}
+
+
+def _versions(kinds: tuple[tuple[str, str], ...], registry: Registry) -> str:
+    """JSON ``{package: version}`` of usvlab and the packages of the components ``kinds`` (cached)."""
+    from . import __version__
+
+    key = (id(registry), kinds)
+    if key not in _VERSIONS:
+        out = {"usvlab": __version__}
+        for family, kind in kinds:
+            try:
+                info = registry.info(family, kind)
+            except UsvlabError:
+                continue
+            out[info.package] = info.version
+        _VERSIONS[key] = json.dumps(out, sort_keys=True)
+    return _VERSIONS[key]
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """Run one job and compute its metrics; the run's row (never raises: a failure is a row)."""
     from .api import run
+    from .extensions import RunRecord
+    from .families import FAMILIES
+    from .metrics import evaluate_metrics
 
-    reg = registry if registry is not None else _WORKER_REGISTRY
-    assert reg is not None, "worker started without a registry"
+    job, reg = task.job, task.registry
+    row: dict[str, Any] = {
+        "scenario": job.name,
+        "avoidance": job.avoidance,
+        **job.tags,
+        "status": "ok",
+        "error": None,
+        "config_hash": job.key,
+        "seed": None if job.scenario is None else job.scenario.seed,
+    }
+    t0 = time.perf_counter()
     if job.scenario is None:
         msg = detail = job.error or "scenario could not be built"
     else:
+        sc = job.scenario
+        kinds = tuple((f, sc.component(f).kind) for f in FAMILIES) + tuple(("metric", m.kind) for m in task.metrics)
+        row["versions"] = _versions(kinds, reg)
         try:
-            result = run(job.scenario, registry=reg)
-            result.save(job.out_dir, figures=figures)
-            return result.metrics.model_dump(mode="json"), None
+            result = run(sc, registry=reg)
+            values = evaluate_metrics(RunRecord(sc, result.trajectory, result.metrics.wall_time, reg), task.metrics)
+            if job.out_dir is not None:
+                result.save(job.out_dir, figures=task.figures, metrics=values)
+            row["wall_time"] = time.perf_counter() - t0
+            row.update(values)
+            return row
         except UsvlabError as exc:
             msg = detail = str(exc)
         except Exception as exc:  # a bug in a component must not take the batch down
             msg = f"{type(exc).__name__}: {exc}"
             detail = f"{msg}\n\n{traceback.format_exc()}"
-    with replaced_folder(job.out_dir) as out:
-        atomic_write_text(out / "error.txt", detail + "\n")
-    return None, msg
+    if job.out_dir is not None:
+        with replaced_folder(job.out_dir) as out:
+            atomic_write_text(out / "error.txt", detail + "\n")
+    row.update(status="failed", error=one_line(msg, 2000), wall_time=time.perf_counter() - t0)
+    return row
 
 
-def default_workers() -> int:
-    """One worker process per core."""
-    return max(1, os.cpu_count() or 1)
+def _outcome(job: Job, row: dict[str, Any]) -> Outcome:
+    if row.get("status") == "ok":
+        skip = {"scenario", "avoidance", "status", "error", "config_hash", "seed", "versions", *job.tags}
+        return Outcome(job.name, job.avoidance, job.out_dir, {k: v for k, v in row.items() if k not in skip}, None, row)
+    return Outcome(job.name, job.avoidance, job.out_dir, None, row.get("error") or "failed", row)
 
 
 def execute(
@@ -145,60 +237,71 @@ def execute(
     registry: Registry,
     *,
     workers: int = 1,
+    executor: Executor | None = None,
     figures: bool = True,
-    progress: Callable[[int, int], None] | None = None,
+    metrics: MetricChoice = None,
+    store: ResultStore | None = None,
+    skip: Sequence[str] | set[str] = (),
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> list[Outcome]:
-    """Run the jobs, in ``workers`` processes if more than one; outcomes in the jobs' order.
+    """Run the jobs (on ``executor``, default a local pool of ``workers``); outcomes in the jobs' order.
 
-    ``progress(done, total)`` is called after each finished run.
+    Parameters
+    ----------
+    metrics
+        The metric plugins computed on every run (:func:`metric_plugins`).
+    store
+        Rows are added to it as runs finish, and it is flushed at the end (also when interrupted).
+    skip
+        Config hashes of runs not to run again (a resumed batch); their outcomes come from ``store``.
+    progress
+        ``progress(done, total, failed)`` after each finished run.
+
+    Raises
+    ------
+    Interrupted
+        On Ctrl-C (or SIGTERM, turned into one by the CLI), after every finished row is kept.
     """
-    workers = max(1, min(workers, len(jobs)))
-    total = len(jobs)
-    results: list[tuple[dict[str, Any] | None, str | None]] = [(None, INTERRUPTED)] * total
-    try:
-        if workers == 1:
-            for i, job in enumerate(jobs):
-                results[i] = _run_job(job, figures, registry)
-                if progress:
-                    progress(i + 1, total)
+    if executor is None:
+        executor = registry.build(Executor, "local", {"workers": max(1, workers)})
+    chosen = tuple(metric_plugins(registry, metrics))
+    skipped = set(skip)
+    rows: list[dict[str, Any] | None] = [None] * len(jobs)
+    todo: list[int] = []
+    for i, job in enumerate(jobs):
+        stored = store.row(job.key) if store is not None and job.key in skipped else None
+        if stored is not None:
+            rows[i] = stored
         else:
-            _run_in_pool(jobs, registry, workers, figures, progress, results)
-    except KeyboardInterrupt:
-        raise Interrupted(_outcomes(jobs, results)) from None
-    return _outcomes(jobs, results)
-
-
-def _outcomes(jobs: Sequence[Job], results: Sequence[tuple[dict[str, Any] | None, str | None]]) -> list[Outcome]:
-    return [Outcome(j.name, j.avoidance, j.out_dir, m, err) for j, (m, err) in zip(jobs, results)]
-
-
-def _run_in_pool(
-    jobs: Sequence[Job],
-    registry: Registry,
-    workers: int,
-    figures: bool,
-    progress: Callable[[int, int], None] | None,
-    results: list[tuple[dict[str, Any] | None, str | None]],
-) -> None:
-    """Run the jobs on a process pool; on Ctrl-C (or SIGTERM, turned into one) stop the workers at once."""
-    import multiprocessing
-
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(registry,))
+            todo.append(i)
+    total, done, failed = len(jobs), len(jobs) - len(todo), 0
+    tasks = [Task(jobs[i], registry, chosen, figures) for i in todo]
+    results = executor.map_unordered(run_task, tasks)
     try:
-        futures = {pool.submit(_run_job, job, figures): i for i, job in enumerate(jobs)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
+        for j, row in results:
+            i = todo[j]
+            rows[i] = row
+            done += 1
+            failed += row.get("status") != "ok"
+            if store is not None:
+                store.add(row)
             if progress:
-                progress(done, len(jobs))
+                progress(done, total, failed)
     except KeyboardInterrupt:
-        pool.shutdown(wait=False, cancel_futures=True)
-        children = multiprocessing.active_children()
-        for child in children:
-            child.terminate()
-        for child in children:
-            child.join(timeout=10)
-        raise
-    pool.shutdown()
+        results.close()  # the executor cancels what has not started and stops its workers
+        if store is not None:
+            store.flush()
+        raise Interrupted(
+            [
+                _outcome(job, row) if row is not None else Outcome(job.name, job.avoidance, job.out_dir, None, INTERRUPTED)
+                for job, row in zip(jobs, rows)
+            ]
+        ) from None
+    finally:
+        results.close()
+    if store is not None:
+        store.flush()
+    return [_outcome(job, row) for job, row in zip(jobs, rows) if row is not None]
 
 
 def variant(
@@ -256,7 +359,9 @@ def run_policies(
         )
         for pol in policies
     ]
-    return execute(jobs, registry, workers=workers, figures=figures)
+    from .store import ResultStore
+
+    return execute(jobs, registry, workers=workers, figures=figures, store=ResultStore(out_dir, overwrite=True))
 
 
 def one_line(message: str, limit: int = 200) -> str:
@@ -266,18 +371,22 @@ def one_line(message: str, limit: int = 200) -> str:
 
 
 def metrics_frame(outcomes: Sequence[Outcome]) -> pd.DataFrame:
-    """One row per run with every metric (per-obstacle distances as ``min_distance.<name>``)."""
+    """One row per run with every metric (per-obstacle distances as ``min_distance.<name>``, other
+    mappings as JSON text)."""
+    from .store import cell
+
     rows = []
     for o in outcomes:
         row: dict[str, Any] = {"scenario": o.scenario, "avoidance": o.avoidance}
         if o.metrics is None:
             row["status"] = "failed: " + one_line(o.error or "")
         else:
+            row["status"] = "ok"
             for k, v in o.metrics.items():
-                if k == "min_distance_by_obstacle":
+                if k == "min_distance_by_obstacle" and isinstance(v, Mapping):
                     row.update({f"min_distance.{n}": d for n, d in v.items()})
-                elif k not in ("scenario", "avoidance"):
-                    row[k] = v
+                elif k not in ("scenario", "avoidance", "status"):
+                    row[k] = cell(v)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -307,7 +416,8 @@ def compare(
     figures: bool = True,
     policy_overrides: Mapping[str, Sequence[str]] | None = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
-    """Run the policies, write every run, the comparison tables and the overlaid figures."""
+    """Run the policies, write every run, the comparison tables (``metrics.csv``/``.md``, and the result
+    store's ``results.parquet``) and the overlaid figures."""
     out_dir = Path(out_dir)
     try:
         outcomes = run_policies(
@@ -322,7 +432,7 @@ def compare(
     if figures and ok:
         from .plotting import save_run_figures
 
-        runs = [(o.avoidance, pd.read_parquet(o.out_dir / "trajectory.parquet")) for o in ok]
+        runs = [(o.avoidance, pd.read_parquet(Path(str(o.out_dir)) / "trajectory.parquet")) for o in ok]
         save_run_figures(runs, scenario, out_dir)
     return outcomes, frame
 
@@ -386,7 +496,9 @@ def sweep(
             )
             settings.append(dict(zip(keys, combo)))
     try:
-        outcomes = execute(jobs, registry, workers=workers, figures=figures)
+        from .store import ResultStore
+
+        outcomes = execute(jobs, registry, workers=workers, figures=figures, store=ResultStore(out_dir, overwrite=True))
     except Interrupted as exc:  # keep the table of what finished
         _sweep_tables(exc.outcomes, keys, settings, out_dir)
         raise
@@ -398,7 +510,7 @@ def _sweep_tables(
 ) -> pd.DataFrame:
     """``sweep.csv`` and ``sweep.md`` of the outcomes."""
     frame = metrics_frame(outcomes)
-    frame.insert(2, "setting", [o.out_dir.parent.name for o in outcomes])
+    frame.insert(2, "setting", [Path(str(o.out_dir)).parent.name for o in outcomes])
     for i, k in enumerate(keys):
         frame.insert(3 + i, k, [s[k] for s in settings])
     with atomic_path(out_dir / "sweep.csv") as tmp:

@@ -191,7 +191,8 @@ def _finish(outcomes: Any, out: Path) -> None:
     """Name every failed run and exit with :data:`SOME_RUNS_FAILED` if there is one."""
     failed = [o for o in outcomes if not o.ok]
     for o in failed:
-        typer.echo(f"failed: {o.scenario} [{o.avoidance}]: {o.error} (see {o.out_dir / 'error.txt'})", err=True)
+        where = f" (see {o.out_dir / 'error.txt'})" if o.out_dir is not None else ""
+        typer.echo(f"failed: {o.scenario} [{o.avoidance}]: {o.error}{where}", err=True)
     typer.echo(f"outputs in {out}")
     if failed:
         typer.echo(f"error: {len(failed)} of {len(outcomes)} run(s) failed", err=True)
@@ -289,20 +290,12 @@ def montecarlo(
     figures: Annotated[bool, typer.Option(help="write every run's PNG figures (slow)")] = False,
 ) -> None:
     """Random encounters: every sample with every policy, rates with confidence intervals, paired comparison."""
-    from rich.progress import Progress
-
     from . import api
 
     overrides = ([f"runs={runs}"] if runs else []) + list(set_ or [])
-    with Progress(transient=True) as bar:
-        task = bar.add_task("Monte-Carlo batch", total=None)
+    with BatchProgress("Monte-Carlo batch") as bar:
         outcomes, _, where = api.montecarlo(
-            spec,
-            out,
-            overrides=overrides,
-            workers=_workers(workers),
-            figures=figures,
-            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            spec, out, overrides=overrides, workers=_workers(workers), figures=figures, progress=bar
         )
     typer.echo((where / "summary.md").read_text())
     _finish(outcomes, where)
@@ -382,6 +375,156 @@ def check(
     if failed or broken:
         typer.echo(f"{failed} component(s) failed the conformance checks, {len(broken)} plugin(s) failed to load", err=True)
         raise typer.Exit(1)
+
+
+class BatchProgress:
+    """Progress of a batch: a rich bar (counts, rate, ETA, failures) on a terminal, quiet lines otherwise."""
+
+    def __init__(self, label: str) -> None:
+        import sys
+        import time
+
+        self.label = label
+        self.tty = sys.stderr.isatty()
+        self.t0 = time.monotonic()
+        self.last_line = 0.0
+        self.bar: Any = None
+        self.task: Any = None
+
+    def __enter__(self) -> BatchProgress:
+        if self.tty:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self.bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[rate]} runs/s"),
+                TextColumn("[red]{task.fields[failed]} failed"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=True,
+            )
+            self.bar.__enter__()
+            self.task = self.bar.add_task(self.label, total=None, rate="-", failed=0)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def __call__(self, done: int, total: int, failed: int) -> None:
+        import time
+
+        now = time.monotonic()
+        rate = done / max(now - self.t0, 1e-9)
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, total=total, rate=f"{rate:.1f}", failed=failed)
+            return
+        if done == total or now - self.last_line >= 10.0:
+            self.last_line = now
+            eta = (total - done) / rate if rate > 0 else float("nan")
+            typer.echo(f"{self.label}: {done}/{total} runs, {failed} failed, {rate:.1f} runs/s, ETA {eta:.0f} s", err=True)
+
+
+def _parse_sets(items: list[str] | None) -> dict[str, Any]:
+    """``dotted=value`` items as a nested mapping (values are YAML scalars)."""
+    from .config import apply_overrides
+
+    return apply_overrides({}, items or [], source="--set")
+
+
+@app.command("batch")
+@handle_errors
+def batch_cmd(
+    suites: Annotated[list[Path], typer.Argument(help="folders of scenario files, suite manifests, or scenario files")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="the result store (a folder)")],
+    avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
+    executor: Annotated[str, typer.Option(help="where the runs are computed: local (default) or dask, or a plugin's")] = "local",
+    address: Annotated[
+        Optional[str], typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (default: a LocalCluster)")
+    ] = None,
+    workers: WorkersOpt = 0,
+    resume: Annotated[bool, typer.Option(help="skip the runs already in the store (by config hash)")] = False,
+    overwrite: Annotated[bool, typer.Option(help="start an existing store again")] = False,
+    keep_runs: Annotated[bool, typer.Option(help="keep each run's config, trajectory and metrics under runs/")] = False,
+    figures: Annotated[bool, typer.Option(help="write each run's figures (keeps the runs)")] = False,
+    metrics: Annotated[Optional[str], typer.Option(help="comma-separated metric plugins (default: every registered one)")] = None,
+    set_: SetOpt = None,
+) -> None:
+    """Every scenario of the suites with every policy, into a result store (results.parquet)."""
+    from . import api
+
+    params: dict[str, Any] = {"address": address} if address else {}
+    with BatchProgress("batch") as bar:
+        res = api.batch(
+            [str(s) for s in suites],
+            out,
+            policies=_policies(avoidance),
+            executor=executor,
+            executor_params=params,
+            workers=_workers(workers),
+            resume=resume,
+            overwrite=overwrite,
+            keep_runs=keep_runs,
+            figures=figures,
+            metrics=_policies(metrics) if metrics else None,
+            overrides=set_ or [],
+            progress=bar,
+        )
+    ran = len(res.outcomes) - res.skipped
+    typer.echo(
+        f"{ran} run(s) done, {res.skipped} already in the store, {len(res.failed)} failed; "
+        f"{len(res.results)} row(s) in {out / 'results.parquet'}"
+    )
+    typer.echo(f"report: usvlab report {out}")
+    _finish(res.outcomes, out)
+
+
+@app.command()
+@handle_errors
+def generate(
+    kind: Annotated[str, typer.Argument(help="generator plugin (colreg, random_encounters, or a plugin's)")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="folder to write the suite into (replaced whole)")],
+    count: Annotated[int, typer.Option(min=1, help="number of scenarios")] = 10,
+    seed: Annotated[int, typer.Option(min=0, help="seed: the same seed gives the same files")] = 0,
+    set_: SetOpt = None,
+) -> None:
+    """Write a suite of scenario files drawn by a generator plugin."""
+    from . import api
+
+    paths = api.generate(kind, out, count=count, seed=seed, params=_parse_sets(set_))
+    typer.echo(f"wrote {len(paths)} scenario(s) to {out}")
+
+
+@app.command("metrics")
+@handle_errors
+def metrics_cmd(
+    store: Annotated[Path, typer.Argument(help="a result store with kept runs (usvlab batch --keep-runs)")],
+    metrics: Annotated[Optional[str], typer.Option(help="comma-separated metric plugins (default: every registered one)")] = None,
+) -> None:
+    """Recompute metric plugins on the kept runs of a store, without simulating again."""
+    from . import api
+
+    frame = api.recompute_metrics(store, metrics=_policies(metrics) if metrics else None)
+    typer.echo(f"recomputed the metrics of {len(frame)} row(s) in {store / 'results.parquet'}")
+
+
+@app.command()
+@handle_errors
+def report(
+    store: Annotated[Path, typer.Argument(help="a result store (also while its batch runs)")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="where to write report.html and report.md")] = None,
+    worst: Annotated[int, typer.Option(help="trajectories of this many worst runs (kept runs only)")] = 6,
+) -> None:
+    """Build report.html (self-contained) and report.md from a result store."""
+    from .report import build_report
+
+    html, md = build_report(store, out or store, worst=worst)
+    typer.echo(f"wrote {html} and {md}")
 
 
 def _terminate(signum: int, frame: Any) -> None:

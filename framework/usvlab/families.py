@@ -5,6 +5,10 @@ hook registers it, which component a scenario uses when it names none, and which
 check (:mod:`usvlab.conformance`) its members must pass.  The registry, the scenario schema,
 the engine's builder, the conformance checker and the command line iterate :data:`FAMILIES`;
 adding a family is one record here and its registration hook in :mod:`usvlab.hookspecs`.
+
+:data:`TOOLS` declares, the same way, the families that are not parts of a scenario's vessel
+(metrics, scenario generators, batch executors; see :mod:`usvlab.extensions`); the registry
+loads :data:`ALL_FAMILIES`.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from dataclasses import dataclass
 
 from . import hookspecs
 from .components import AvoidancePolicy, Component, Controller, GuidanceLaw, PlantModel, TrafficModel
+from .extensions import Executor, Metric, ScenarioGenerator
 
 
 @dataclass(frozen=True)
@@ -33,7 +38,7 @@ class Family:
     description
         One line for listings and the documentation.
     check
-        Name of the family's check function in :mod:`usvlab.conformance`.
+        Name of the family's check function in :mod:`usvlab.conformance` (empty: none).
     """
 
     name: str
@@ -94,3 +99,23 @@ FAMILIES: dict[str, Family] = {
         ),
     )
 }
+
+#: The evaluation families: chosen on the command line, not in a scenario.
+TOOLS: dict[str, Family] = {
+    f.name: f
+    for f in (
+        Family("metric", Metric, hookspecs.usvlab_register_metrics, "core", "values computed from a stored run", "check_metric"),
+        Family(
+            "generator",
+            ScenarioGenerator,
+            hookspecs.usvlab_register_generators,
+            "colreg",
+            "scenario suites drawn from a seed",
+            "check_generator",
+        ),
+        Family("executor", Executor, hookspecs.usvlab_register_executors, "local", "where a batch's runs are computed", ""),
+    )
+}
+
+#: Every family the registry loads.
+ALL_FAMILIES: dict[str, Family] = {**FAMILIES, **TOOLS}

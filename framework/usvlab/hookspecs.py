@@ -25,6 +25,7 @@ import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
     from .components import AvoidancePolicy, ClosedLoopRollout, Controller, GuidanceLaw, PlantModel, TrafficModel
+    from .extensions import Executor, Metric, ScenarioGenerator
 
 PROJECT = "usvlab"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -66,6 +67,30 @@ def usvlab_register_avoidance(register: Callable[[type[AvoidancePolicy]], None])
 @hookspec
 def usvlab_register_controllers(register: Callable[[type[Controller]], None]) -> None:
     """Register motion controllers, subclasses of :class:`usvlab.Controller`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_metrics(register: Callable[[type[Metric]], None]) -> None:
+    """Register metrics computed from a stored run, subclasses of :class:`usvlab.Metric`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_generators(register: Callable[[type[ScenarioGenerator]], None]) -> None:
+    """Register scenario generators (``usvlab generate``), subclasses of :class:`usvlab.ScenarioGenerator`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_executors(register: Callable[[type[Executor]], None]) -> None:
+    """Register batch executors (``usvlab batch --executor``), subclasses of :class:`usvlab.Executor`.
 
     Called once when a registry is built.
     """

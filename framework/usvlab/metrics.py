@@ -241,3 +241,53 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
         sim_time=float(t[-1]),
         wall_time=float(wall_time),
     )
+
+
+_BASELINES: dict[str, pd.DataFrame] = {}
+
+
+def baseline_scenario(scenario: Scenario, registry: Any = None) -> Scenario:
+    """``scenario`` without obstacles and without avoidance: the reference of time lost and extra path."""
+    sc = scenario.with_changes({"obstacles": []}, registry=registry)
+    return sc.with_component("avoidance", "none", registry=registry)
+
+
+def baseline_trajectory(scenario: Scenario, registry: Any) -> pd.DataFrame:
+    """The trajectory of :func:`baseline_scenario`, simulated once per process and configuration."""
+    from .batch import config_hash
+    from .engine import simulate
+
+    base = baseline_scenario(scenario, registry)
+    key = config_hash(base.with_changes({"name": "baseline", "description": ""}, registry=registry))
+    if key not in _BASELINES:
+        if len(_BASELINES) > 256:
+            _BASELINES.clear()
+        _BASELINES[key] = simulate(base, registry).trajectory
+    return _BASELINES[key]
+
+
+def evaluate_metrics(record: Any, metrics: Any) -> dict[str, Any]:
+    """The values of every metric plugin in ``metrics`` on ``record`` (a :class:`usvlab.extensions.RunRecord`).
+
+    Raises
+    ------
+    UsvlabError
+        Naming the metric, if one raises or returns a value it did not declare.
+    """
+    from .errors import UsvlabError
+
+    out: dict[str, Any] = {}
+    for m in metrics:
+        try:
+            values = m.compute(record)
+        except UsvlabError:
+            raise
+        except Exception as exc:
+            raise UsvlabError(f"metric {m.kind!r} failed: {type(exc).__name__}: {exc}") from exc
+        if not isinstance(values, dict):
+            raise UsvlabError(f"metric {m.kind!r} returned {type(values).__name__}, not a mapping of its columns")
+        undeclared = sorted(set(values) - set(m.columns)) if m.kind != "core" else []
+        if undeclared:
+            raise UsvlabError(f"metric {m.kind!r} returned columns it does not declare: {', '.join(undeclared)}")
+        out.update(values)
+    return out

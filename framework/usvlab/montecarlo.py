@@ -180,9 +180,10 @@ def run_batch(
     workers: int = 1,
     figures: bool = False,
     relative_to: Path | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
-    """Run every sample with every policy; write ``runs.csv``, ``summary.csv``, ``summary.md`` and a figure."""
+    """Run every sample with every policy; write ``results.parquet`` (the result store's table, as runs
+    finish), ``runs.csv``, ``summary.csv``, ``summary.md`` and a figure."""
     out_dir = Path(out_dir)
     base = base_scenario(spec, relative_to, registry=registry)
     samples = make_samples(spec, base, registry)
@@ -196,7 +197,10 @@ def run_batch(
                 jobs.append(Job(s.name, pol, where, error=str(exc)))
     labels = {s.name: encounter_label(s) for s in samples}
     try:
-        outcomes = execute(jobs, registry, workers=workers, figures=figures, progress=progress)
+        from .store import ResultStore
+
+        store = ResultStore(out_dir, overwrite=True)
+        outcomes = execute(jobs, registry, workers=workers, figures=figures, progress=progress, store=store)
     except Interrupted as exc:  # the summary of what finished
         _write_batch(spec, [o for o in exc.outcomes if o.error != INTERRUPTED], labels, base, out_dir)
         raise
@@ -213,11 +217,12 @@ def _write_batch(
         if o.metrics is None:
             row["status"] = "failed: " + one_line(o.error or "")
         else:
+            from .store import cell
+
             m = dict(o.metrics)
-            m.pop("min_distance_by_obstacle")
-            m.pop("scenario")
-            m.pop("avoidance")
-            row.update(m)
+            for key in ("min_distance_by_obstacle", "scenario", "avoidance"):
+                m.pop(key, None)
+            row.update({k: cell(v) for k, v in m.items()})
         rows.append(row)
     frame = pd.DataFrame(rows, columns=["sample", "avoidance", "encounter", "status"] if not rows else None)
     from .metrics import Metrics

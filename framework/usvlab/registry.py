@@ -41,7 +41,7 @@ import pluggy
 from . import hookspecs
 from .components import ClosedLoopRollout, Component, ComponentParams, Controller, PlantModel
 from .errors import UnknownComponentError, UsvlabError
-from .families import FAMILIES
+from .families import ALL_FAMILIES
 
 ENTRY_POINT_GROUP = "usvlab"
 BUILTIN_DISTRIBUTION = "usvlab"
@@ -89,7 +89,7 @@ class Registry:
     """
 
     plugin_manager: pluggy.PluginManager
-    components: dict[str, dict[str, ComponentInfo]] = field(default_factory=lambda: {f: {} for f in FAMILIES})
+    components: dict[str, dict[str, ComponentInfo]] = field(default_factory=lambda: {f: {} for f in ALL_FAMILIES})
     failed: list[FailedPlugin] = field(default_factory=list)
     recipe: tuple[tuple[Any, ...], bool | None] = ((), None)
 
@@ -99,7 +99,7 @@ class Registry:
 
     def _family(self, family: str) -> dict[str, ComponentInfo]:
         if family not in self.components:
-            known = list(FAMILIES)
+            known = list(ALL_FAMILIES)
             raise UnknownComponentError("component family", family, known, difflib.get_close_matches(family, known))
         return self.components[family]
 
@@ -142,7 +142,22 @@ def _portable(plugin: Any) -> Any:
     return ("module", plugin.__name__) if isinstance(plugin, types.ModuleType) else plugin
 
 
+_REBUILT: dict[Any, Registry] = {}
+
+
 def _rebuild(plugins: tuple[Any, ...], autoload: bool | None) -> Registry:
+    """The registry of a recipe, built once per process (tasks of a batch each carry the recipe)."""
+    key = (plugins, autoload)
+    try:
+        hash(key)
+    except TypeError:  # an unhashable plugin object: build every time
+        return _build(plugins, autoload)
+    if key not in _REBUILT:
+        _REBUILT[key] = _build(plugins, autoload)
+    return _REBUILT[key]
+
+
+def _build(plugins: tuple[Any, ...], autoload: bool | None) -> Registry:
     objs = [importlib.import_module(p[1]) if isinstance(p, tuple) and p[:1] == ("module",) else p for p in plugins]
     return make_registry(objs, autoload=autoload, _quiet=True)
 
@@ -207,7 +222,7 @@ class _Loader:
                 f"(known: {', '.join(sorted(n for n in dir(hookspecs) if n.startswith('usvlab_')))})"
             )
         staged: list[ComponentInfo] = []
-        for family in FAMILIES.values():
+        for family in ALL_FAMILIES.values():
             hook = getattr(self.pm.hook, family.hook_name)
             for impl in hook.get_hookimpls():
                 if impl.plugin is plugin:
@@ -218,7 +233,7 @@ class _Loader:
     def _registrar(
         self, family: str, plugin_name: str, package: str | None, version: str | None, staged: list[ComponentInfo]
     ) -> Any:
-        base = FAMILIES[family].base
+        base = ALL_FAMILIES[family].base
         taken = self.registry.components[family]
 
         def register(cls: type[Component]) -> type[Component]:

@@ -1,0 +1,130 @@
+"""The contract of the evaluation plugins: metrics, scenario generators and batch executors.
+
+These three families are not parts of a vessel: a scenario does not name them.  They are
+registered like components (a class with a static ``kind`` and validated ``Params``, one
+``usvlab_register_*`` hook per family, see :mod:`usvlab.hookspecs`) and chosen on the command
+line (``usvlab batch --metrics``, ``usvlab generate KIND``, ``usvlab batch --executor``).
+
+* A :class:`Metric` turns one stored run (its resolved scenario and trajectory table) into
+  named values, one column each in the batch's results table.  Metrics read only what a run
+  stores, so ``usvlab metrics DIR`` recomputes them on kept runs without simulating again.
+* A :class:`ScenarioGenerator` writes a suite: ``count`` scenarios from a ``seed``, the same
+  files on any machine.
+* An :class:`Executor` runs a picklable function over many tasks and yields results as they
+  finish; the batch engine (:mod:`usvlab.batch`) does everything else (store, resume, progress).
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from collections.abc import Callable, Generator, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
+
+import pandas as pd
+
+from .components import Component
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .config import Scenario
+    from .registry import Registry
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: A value a metric may return: one cell of the results table.  Mappings and lists are stored
+#: as JSON text in the table (and as themselves in ``metrics.json``).
+MetricValue = float | int | bool | str | None | dict[str, Any] | list[Any]
+
+
+@dataclass
+class RunRecord:
+    """What a metric sees of one run.
+
+    Attributes
+    ----------
+    scenario
+        The resolved scenario that was simulated.
+    trajectory
+        The trajectory table, one row per sampling period (columns of :mod:`usvlab.engine`).
+    wall_time
+        Seconds the simulation took (``nan`` when recomputed from a stored run).
+    registry
+        The registry the run was made with (for metrics that simulate a reference run).
+    """
+
+    scenario: Scenario
+    trajectory: pd.DataFrame
+    wall_time: float
+    registry: Registry
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def baseline(self) -> pd.DataFrame:
+        """The trajectory of the same scenario without obstacles and without avoidance.
+
+        Simulated on first use and cached per process by the baseline's configuration, so the
+        runs of a suite that share an own ship and route share one baseline.
+        """
+        if "baseline" not in self._cache:
+            from .metrics import baseline_trajectory
+
+            self._cache["baseline"] = baseline_trajectory(self.scenario, self.registry)
+        frame: pd.DataFrame = self._cache["baseline"]
+        return frame
+
+
+class Metric(Component):
+    """A metric plugin: named values computed from one stored run.
+
+    Subclasses set ``kind`` and ``columns`` (the names :meth:`compute` returns, with one line
+    each for the documentation and reports) and implement :meth:`compute`.  Thresholds are
+    ``Params`` fields, so a batch's choice is recorded with its results.
+    """
+
+    family: ClassVar[str] = "metric"
+    #: ``{column: description with unit}`` of the values :meth:`compute` returns.
+    columns: ClassVar[dict[str, str]] = {}
+
+    @abstractmethod
+    def compute(self, run: RunRecord) -> dict[str, MetricValue]:
+        """The metric's values for ``run``, keyed by the names in :attr:`columns`.
+
+        A value that does not apply to the run (a time lost when the goal was never reached)
+        is ``None``.
+        """
+
+
+class ScenarioGenerator(Component):
+    """A generator plugin: a reproducible list of scenarios (a suite).
+
+    ``generate(count, seed)`` must return the same scenarios for the same arguments and
+    parameters on any machine (draw from ``numpy.random.default_rng([seed, index])``), with
+    names that are unique within the suite.
+    """
+
+    family: ClassVar[str] = "generator"
+
+    @abstractmethod
+    def generate(self, count: int, seed: int, registry: Registry) -> list[Scenario]:
+        """``count`` scenarios drawn from ``seed``."""
+
+
+class Executor(Component):
+    """An executor plugin: where a batch's runs are computed.
+
+    :meth:`map_unordered` calls ``fn(task)`` for every task, somewhere (a process pool, a
+    cluster), and yields ``(index, result)`` as each finishes.  ``fn`` and the tasks are
+    picklable; ``fn`` never raises (the engine turns a failing run into a result).  When the
+    caller stops iterating (Ctrl-C, an error) the generator is closed: the executor must then
+    cancel what has not started and stop its workers before returning.
+    """
+
+    family: ClassVar[str] = "executor"
+
+    @abstractmethod
+    def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Generator[tuple[int, R], None, None]:
+        """Yield ``(index into tasks, fn(task))`` in the order the runs finish."""
+
+    def describe(self) -> str:
+        """One line for logs and the results table (e.g. ``local, 2 workers``)."""
+        return self.kind
