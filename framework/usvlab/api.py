@@ -74,7 +74,9 @@ class RunResult:
                 from .plotting import save_run_figures
 
                 save_run_figures([(self.scenario.component("avoidance").kind, self.trajectory)], self.scenario, out)
-            data = self.metrics.model_dump(mode="json") if metrics is None else _json_safe(dict(metrics))
+            data = self.metrics.model_dump(mode="json")
+            if metrics is not None:
+                data = {k: data[k] for k in ("scenario", "avoidance", "status")} | _json_safe(dict(metrics))
             atomic_write_json(out / "metrics.json", data)
         return final
 

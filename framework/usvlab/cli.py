@@ -356,7 +356,9 @@ def check(
 
     reg = default_registry()
     items = []
-    for item in components or [f"{f}/{n}" for f in FAMILIES for n in reg.names(f)]:
+    from .families import ALL_FAMILIES
+
+    for item in components or [f"{f}/{n}" for f in ALL_FAMILIES for n in reg.names(f)]:
         if "/" not in item:
             raise UsvlabError(f"expected FAMILY/KIND (e.g. avoidance/pvo), got {item!r}")
         fam, kind = item.split("/", 1)

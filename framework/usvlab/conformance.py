@@ -27,7 +27,7 @@ from .components import (
     TrafficModel,
 )
 from .config import resolve_scenario
-from .families import FAMILIES
+from .families import ALL_FAMILIES, FAMILIES
 from .registry import Registry
 
 REFERENCE_SCENARIO: dict[str, Any] = {
@@ -184,12 +184,65 @@ def check_component(registry: Registry, family: str, kind: str) -> Problems:
         obj = info.cls()
     except Exception as exc:
         return problems + [f"cannot be built with its default parameters: {type(exc).__name__}: {exc}"]
-    check: Callable[[Component, np.random.Generator, Registry], Problems] = globals()[FAMILIES[family].check]
+    name = ALL_FAMILIES[family].check
+    if not name:
+        return problems
+    check: Callable[[Component, np.random.Generator, Registry], Problems] = globals()[name]
     try:
         problems += check(obj, np.random.default_rng(0), registry)
     except Exception as exc:
         problems.append(f"interface call failed: {type(exc).__name__}: {exc}")
-    problems += _check_closed_loop(registry, family, kind)
+    if family in FAMILIES:
+        problems += _check_closed_loop(registry, family, kind)
+    return problems
+
+
+def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A metric: returns a mapping of declared columns with table-cell values, the same on the same run."""
+    from .api import run
+    from .extensions import Metric, RunRecord
+
+    assert isinstance(obj, Metric)
+    problems: Problems = []
+    if not obj.columns:
+        problems.append("declares no columns (Metric.columns)")
+    sc = resolve_scenario(
+        {**REFERENCE_SCENARIO, "components": {"avoidance": {"kind": "pvo"}}}, source="conformance", registry=registry
+    )
+    res = run(sc, registry=registry)
+    values = obj.compute(RunRecord(sc, res.trajectory, res.metrics.wall_time, registry))
+    again = obj.compute(RunRecord(sc, res.trajectory, res.metrics.wall_time, registry))
+    if not isinstance(values, dict):
+        return problems + [f"compute() returned {type(values).__name__}, not a dict"]
+    if obj.kind != "core":
+        extra = sorted(set(values) - set(obj.columns))
+        if extra:
+            problems.append(f"returns undeclared columns: {', '.join(extra)}")
+    for k, v in values.items():
+        if not isinstance(v, float | int | bool | str | dict | list | type(None)):
+            problems.append(f"column {k!r} has a value of type {type(v).__name__} (not a table cell)")
+    if values != again:
+        problems.append("two computations on the same run differ")
+    return problems
+
+
+def check_generator(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A generator: the same seed gives the same scenarios, names are unique, another seed differs."""
+    from .extensions import ScenarioGenerator
+
+    assert isinstance(obj, ScenarioGenerator)
+    problems: Problems = []
+    a = obj.generate(4, 1, registry)
+    b = obj.generate(4, 1, registry)
+    c = obj.generate(4, 2, registry)
+    if len(a) != 4:
+        problems.append(f"generate(4, ...) returned {len(a)} scenarios")
+    if [s.model_dump() for s in a] != [s.model_dump() for s in b]:
+        problems.append("the same seed gave different scenarios")
+    if len({s.name for s in a}) != len(a):
+        problems.append("scenario names are not unique")
+    if [s.model_dump() for s in a] == [s.model_dump() for s in c]:
+        problems.append("another seed gave the same scenarios")
     return problems
 
 

@@ -219,6 +219,7 @@ def _write_batch(
         else:
             from .store import cell
 
+            row["status"] = "ok"
             m = dict(o.metrics)
             for key in ("min_distance_by_obstacle", "scenario", "avoidance"):
                 m.pop(key, None)

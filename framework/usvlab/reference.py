@@ -7,7 +7,7 @@ from typing import Any
 
 from .components import Component
 from .errors import UsvlabError
-from .families import FAMILIES
+from .families import ALL_FAMILIES
 from .registry import Registry
 
 
@@ -24,10 +24,10 @@ def param_rows(cls: type[Component]) -> list[dict[str, Any]]:
 
 def component_table(registry: Registry, families: Sequence[str] | None = None) -> dict[str, list[dict[str, Any]]]:
     """Every registered component of ``families`` (default all): kind, class, package, parameters, schema."""
-    chosen = list(families) if families else list(FAMILIES)
+    chosen = list(families) if families else list(ALL_FAMILIES)
     for f in chosen:
-        if f not in FAMILIES:
-            raise UsvlabError(f"unknown family {f!r}; families: {', '.join(FAMILIES)}")
+        if f not in ALL_FAMILIES:
+            raise UsvlabError(f"unknown family {f!r}; families: {', '.join(ALL_FAMILIES)}")
     return {
         f: [
             {

@@ -12,7 +12,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -104,6 +104,7 @@ def folder_lock(folder: str | Path) -> Iterator[None]:
     folder.mkdir(parents=True, exist_ok=True)
     lock = folder / ".usvlab.lock"
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+    _HELD_LOCKS.add(fd)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -113,7 +114,24 @@ def folder_lock(folder: str | Path) -> Iterator[None]:
             ) from None
         yield
     finally:
+        _HELD_LOCKS.discard(fd)
         os.close(fd)
+
+
+#: Descriptors of the folder locks this process holds (a forked worker closes its copies).
+_HELD_LOCKS: set[int] = set()
+
+
+def close_inherited_locks() -> None:
+    """In a forked worker process: close the copies of the parent's lock descriptors.
+
+    A ``flock`` lock lasts while any descriptor of it is open, so a worker that outlived its
+    parent (killed with SIGKILL) would otherwise keep the parent's output folder locked.
+    """
+    for fd in list(_HELD_LOCKS):
+        with suppress(OSError):
+            os.close(fd)
+    _HELD_LOCKS.clear()
 
 
 def atomic_write_text(target: str | Path, text: str) -> Path:

@@ -28,10 +28,53 @@ def _cores() -> int:
 
 def _init_worker() -> None:
     import signal
-    import sys
+
+    from usvlab.storage import close_inherited_locks
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; a worker stops when told to
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # unwinds, so no temporary file stays behind
+    signal.signal(signal.SIGTERM, _on_terminate)
+    close_inherited_locks()  # the parent's folder lock must end with the parent
+    _exit_with_parent()
+
+
+def _on_terminate(*_: Any) -> None:
+    """Unwind (so a run being saved removes its temporary files), then end the process.
+
+    The pool's worker loop catches every exception of a task, ``SystemExit`` too, so a timer
+    ends the process in any case two seconds later.
+    """
+    import sys
+    import threading
+
+    timer = threading.Timer(2.0, os._exit, args=(1,))
+    timer.daemon = True
+    timer.start()
+    sys.exit(1)
+
+
+def _exit_with_parent() -> None:
+    """Get SIGTERM when the parent dies (Linux ``prctl``), or watch for it from a thread elsewhere."""
+    import ctypes
+    import signal
+    import threading
+    import time
+
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(1, signal.SIGTERM, 0, 0, 0) == 0:  # PR_SET_PDEATHSIG
+            if os.getppid() != parent:  # the parent died before the call
+                os.kill(os.getpid(), signal.SIGTERM)
+            return
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 class LocalExecutor(Executor):

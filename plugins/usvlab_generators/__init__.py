@@ -124,7 +124,9 @@ class ColregEncounters(ScenarioGenerator):
             default_factory=lambda: ["engine.stop_at_goal=true", "components.guidance.params.switch_on_passing=true"],
             description="dotted=value overrides applied to the base",
         )
-        types: list[EncounterType] = Field(default_factory=lambda: list(ENCOUNTER_TYPES), min_length=1)
+        types: list[EncounterType] = Field(
+            default_factory=lambda: list(ENCOUNTER_TYPES), min_length=1, description="encounter types drawn from, uniformly"
+        )
         targets: tuple[int, int] = Field((1, 1), description="targets per scenario, inclusive range; each its own type")
         tcpa: Range = Field((40.0, 70.0), description="time to the closest approach at the start, s")
         dcpa: Range = Field((0.0, 10.0), description="distance at the closest approach (either side), m")

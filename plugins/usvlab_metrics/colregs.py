@@ -100,7 +100,7 @@ class ColregCompliance(Metric):
         stand_on_speed_ratio: float = Field(0.1, ge=0, lt=1, description="... and its speed within this ratio")
         stand_on_tcpa: float = Field(25.0, gt=0, description="the stand-on vessel may act once TCPA is this near, s")
         stand_on_range: float = Field(80.0, gt=0, description="... or the range this near (with DCPA < d_min), m")
-        crossing_range: float = Field(100.0, gt=0, description="crossing the target's track ahead within this range counts, m")
+        crossing_range: float = Field(300.0, gt=0, description="crossing the target's track ahead within this range counts, m")
 
     params: Params
 
@@ -173,7 +173,7 @@ class ColregCompliance(Metric):
         }
         safe = min(1.0, float(dist[k_cpa]) / ev.d_min)
         apparent = max(
-            min(1.0, max(starboard, port) / p.apparent_course_deg),
+            min(1.0, float(np.abs(dpsi).max()) / p.apparent_course_deg),
             min(1.0, slow_down / p.apparent_speed_ratio),
         )
         early = 0.0 if ka is None else _ramp(float(tcpa[ka]), p.late_tcpa, p.early_tcpa)

@@ -1,0 +1,301 @@
+"""The batch engine and its result store: determinism across executors, resume, failures, locks, reports."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from usvlab import api, hookimpl
+from usvlab.batch import Job, execute
+from usvlab.errors import UsvlabError
+from usvlab.extensions import Executor
+from usvlab.registry import make_registry
+from usvlab.storage import folder_lock
+from usvlab.store import ResultStore, load_results
+
+#: Columns that differ between two runs of the same batch by nature.
+VOLATILE = ["wall_time"]
+
+
+def small_suite(registry, out: Path, count: int = 4, seed: int = 1) -> Path:
+    """A generated suite of short encounters (a 300 m route, TCPA 20-30 s)."""
+    api.generate("colreg", out, count=count, seed=seed, params={"route_length": 300, "tcpa": [20, 30]}, registry=registry)
+    return out
+
+
+def table(root: Path) -> pd.DataFrame:
+    df = load_results(root).drop(columns=VOLATILE)
+    return df.sort_values(["scenario", "avoidance"]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory):
+    return small_suite(make_registry(), tmp_path_factory.mktemp("suite") / "colreg")
+
+
+@pytest.mark.slow
+def test_rows_are_identical_for_any_worker_count_and_executor(suite, tmp_path):
+    from distributed import LocalCluster
+
+    reg = make_registry()
+    pols = ("pvo", "vo")
+    api.batch([suite], tmp_path / "w1", policies=pols, workers=1, registry=reg)
+    api.batch([suite], tmp_path / "w2", policies=pols, workers=2, registry=reg)
+    api.batch([suite], tmp_path / "dask", policies=pols, executor="dask", workers=2, registry=reg)
+    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None) as cluster:
+        api.batch(
+            [suite], tmp_path / "addr", policies=pols, executor="dask", executor_params={"address": cluster.scheduler_address},
+            registry=reg,
+        )  # fmt: skip
+    ref = table(tmp_path / "w1")
+    assert len(ref) == 8 and (ref["status"] == "ok").all()
+    for other in ("w2", "dask", "addr"):
+        pd.testing.assert_frame_equal(ref, table(tmp_path / other), check_like=True)
+    assert {"colreg_score", "time_lost", "effort_yaw", "onset_tcpa", "config_hash", "versions", "suite"} <= set(ref.columns)
+    assert ref["config_hash"].is_unique
+
+
+class ReversedExecutor(Executor):
+    """Runs the tasks last to first in the calling process (a third-party executor, for the test)."""
+
+    kind = "reversed"
+
+    def map_unordered(self, fn, tasks):
+        for i in reversed(range(len(tasks))):
+            yield i, fn(tasks[i])
+
+
+class _ExecutorPlugin:
+    @hookimpl
+    def usvlab_register_executors(self, register):
+        register(ReversedExecutor)
+
+
+def test_an_executor_plugin_runs_the_same_batch(suite, tmp_path):
+    reg = make_registry([_ExecutorPlugin()])
+    api.batch([suite], tmp_path / "a", policies=("pvo",), workers=1, registry=reg, metrics=["core"])
+    api.batch([suite], tmp_path / "b", policies=("pvo",), executor="reversed", registry=reg, metrics=["core"])
+    pd.testing.assert_frame_equal(table(tmp_path / "a"), table(tmp_path / "b"))
+    with pytest.raises(UsvlabError, match="reversed"):
+        api.batch([suite], tmp_path / "c", policies=("pvo",), executor="reverse", registry=reg)
+
+
+def test_failing_runs_are_rows_with_their_reason_and_exit_code_5(usvlab_cmd, suite, tmp_path):
+    p = subprocess.run(
+        [*usvlab_cmd, "batch", str(suite), "--avoidance", "pvo", "--out", str(tmp_path / "st"), "--workers", "2",
+         "--metrics", "core", "--set", "components.controller.params.K_ppsi=50"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    # every run diverges with that gain: all rows are failures with the reason, exit code 5
+    assert p.returncode == 5, p.stderr
+    assert "4 of 4 run(s) failed" in p.stderr and "Traceback" not in p.stderr
+    df = load_results(tmp_path / "st")
+    assert len(df) == 4 and (df["status"] == "failed").all()
+    assert df["error"].str.contains("diverged").all()
+    p = subprocess.run(
+        [*usvlab_cmd, "batch", str(suite), "--avoidance", "pvo,nosuch", "--out", str(tmp_path / "st2"), "--metrics", "core"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 2 and "nosuch" in p.stderr
+
+
+def test_one_failing_scenario_among_good_ones(suite, tmp_path):
+    import yaml
+
+    reg = make_registry()
+    good = sorted(suite.iterdir())[:2]
+    data = yaml.safe_load(good[0].read_text())
+    data["name"] = "diverging"
+    data["components"]["controller"]["params"]["K_ppsi"] = 50.0  # the closed loop blows up
+    bad = tmp_path / "diverging.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    res = api.batch([*good, bad], tmp_path / "st", policies=("pvo",), registry=reg, metrics=["core"], workers=1)
+    df = load_results(tmp_path / "st").set_index("scenario")
+    assert df.loc["diverging", "status"] == "failed" and "diverged" in df.loc["diverging", "error"]
+    assert (df.drop(index="diverging")["status"] == "ok").all()
+    assert len(res.failed) == 1
+
+
+def test_the_lock_refuses_a_second_writer(usvlab_cmd, suite, tmp_path):
+    store = tmp_path / "st"
+    with folder_lock(store):
+        p = subprocess.run(
+            [*usvlab_cmd, "batch", str(suite), "--out", str(store), "--avoidance", "pvo"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    assert p.returncode == 2 and "in use by another usvlab run" in p.stderr
+    assert not (store / "results.parquet").exists()
+
+
+def test_an_existing_store_needs_resume_or_overwrite(usvlab_cmd, suite, tmp_path):
+    store = tmp_path / "st"
+    cmd = [*usvlab_cmd, "batch", str(suite), "--out", str(store), "--avoidance", "pvo", "--metrics", "core", "--workers", "1"]
+    assert subprocess.run(cmd, capture_output=True, text=True, timeout=300).returncode == 0
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 2 and "--resume" in again.stderr and "4 run(s)" in again.stderr
+    resumed = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0 and "0 run(s) done, 4 already in the store" in resumed.stdout
+    assert len(load_results(store)) == 4
+
+
+def _wait_for_rows(store: Path, proc: subprocess.Popen, at_least: int, timeout: float = 120.0) -> int:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if (store / "results.parquet").exists():
+            n = len(pd.read_parquet(store / "results.parquet"))
+            if n >= at_least:
+                return n
+        assert proc.poll() is None, "the batch ended before it could be interrupted"
+        time.sleep(0.05)
+    raise AssertionError("no rows appeared")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGINT"])
+def test_resume_after_an_interrupted_batch_loses_and_duplicates_nothing(usvlab_cmd, tmp_path, sig):
+    reg = make_registry()
+    suite = small_suite(reg, tmp_path / "suite", count=40, seed=7)
+    store = tmp_path / "st"
+    cmd = [
+        *usvlab_cmd,
+        "batch",
+        str(suite),
+        "--out",
+        str(store),
+        "--avoidance",
+        "pvo",
+        "--metrics",
+        "core,colregs",
+        "--workers",
+        "2",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = _wait_for_rows(store, proc, 1)
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=60)
+    if sig == "SIGINT":
+        assert proc.returncode == 130 and "interrupted" in err
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    kept = pd.read_parquet(store / "results.parquet")
+    assert seen <= len(kept) < 40 and kept["config_hash"].is_unique
+    if sig == "SIGINT":  # a clean stop leaves no temporary file behind
+        assert not [p for p in store.rglob("*") if ".tmp" in p.name]
+    resumed = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{len(kept)} already in the store" in resumed.stdout
+    full = pd.read_parquet(store / "results.parquet")
+    assert len(full) == 40 and full["config_hash"].is_unique and (full["status"] == "ok").all()
+    # the rows kept from before the interruption are those a fresh batch gives
+    fresh = tmp_path / "fresh"
+    api.batch([suite], fresh, policies=("pvo",), registry=reg, metrics=["core", "colregs"], workers=2)
+    pd.testing.assert_frame_equal(table(store), table(fresh), check_like=True)
+
+
+def test_store_is_readable_while_written_and_replaces_rows_by_key(tmp_path):
+    st = ResultStore(tmp_path, flush_interval=0.0)
+    st.add({"scenario": "a", "avoidance": "pvo", "status": "failed", "error": "boom", "config_hash": "k1"})
+    assert load_results(tmp_path)["status"].tolist() == ["failed"]
+    st.add({"scenario": "a", "avoidance": "pvo", "status": "ok", "config_hash": "k1", "x": 1.5, "per": {"T1": 2.0}})
+    df = load_results(tmp_path)
+    assert len(df) == 1 and df["status"].iloc[0] == "ok" and df["per"].iloc[0] == '{"T1": 2.0}'
+    assert ResultStore(tmp_path, resume=True).done() == {"k1"}
+    with pytest.raises(UsvlabError, match="--resume"):
+        ResultStore(tmp_path)
+
+
+def test_report_builds_from_a_small_batch(usvlab_cmd, suite, tmp_path):
+    store = tmp_path / "st"
+    p = subprocess.run(
+        [*usvlab_cmd, "batch", str(suite), "--out", str(store), "--avoidance", "pvo,vo", "--keep-runs", "--workers", "2"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert (store / "runs" / sorted(suite.iterdir())[0].stem / "pvo" / "trajectory.parquet").is_file()
+    r = subprocess.run([*usvlab_cmd, "report", str(store)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    html = (store / "report.html").read_text()
+    md = (store / "report.md").read_text()
+    assert html.count("data:image/png;base64,") == 2  # distributions and the worst runs, embedded
+    assert "Wilcoxon signed-rank" in html and "McNemar exact" in html
+    for section in ("## By policy", "## By policy and encounter type", "## Paired comparisons against `pvo`"):
+        assert section in md
+    assert "| pvo " in md and "| vo " in md
+    empty = subprocess.run([*usvlab_cmd, "report", str(tmp_path / "none")], capture_output=True, text=True, timeout=60)
+    assert empty.returncode == 2 and "no results table" in empty.stderr
+
+
+USER_METRIC = '''
+from usvlab import hookimpl
+from usvlab.extensions import Metric
+
+
+class FinalSpeed(Metric):
+    """Speed over ground at the end of the run."""
+
+    kind = "final_speed"
+    columns = {"final_speed": "speed over ground at the end, m/s"}
+
+    def compute(self, run):
+        row = run.trajectory.iloc[-1]
+        return {"final_speed": float((row["u"] ** 2 + row["v"] ** 2) ** 0.5)}
+
+
+@hookimpl
+def usvlab_register_metrics(register):
+    register(FinalSpeed)
+'''
+
+
+def test_metrics_command_adds_a_user_metric_to_kept_runs_without_simulating(usvlab_cmd, suite, tmp_path):
+    store = tmp_path / "st"
+    base = [*usvlab_cmd, "batch", str(suite), "--out", str(store), "--avoidance", "pvo", "--keep-runs", "--metrics", "core"]
+    assert subprocess.run(base, capture_output=True, text=True, timeout=300).returncode == 0
+    trajectories = {p: p.stat().st_mtime_ns for p in store.rglob("trajectory.parquet")}
+    assert len(trajectories) == 4
+    (tmp_path / "my_metric.py").write_text(USER_METRIC)
+    env = {**os.environ, "USVLAB_PLUGINS": "my_metric", "PYTHONPATH": str(tmp_path)}
+    p = subprocess.run([*usvlab_cmd, "metrics", str(store)], capture_output=True, text=True, timeout=300, env=env)
+    assert p.returncode == 0, p.stderr
+    df = load_results(store)
+    assert df["final_speed"].between(3.0, 7.0).all() and df["colreg_score"].notna().any()
+    assert {p: p.stat().st_mtime_ns for p in store.rglob("trajectory.parquet")} == trajectories  # nothing re-simulated
+    assert "final_speed" in (next(iter(trajectories)).parent / "metrics.json").read_text()
+    nokeep = tmp_path / "nokeep"
+    assert (
+        subprocess.run([*base[:4], str(nokeep), *base[5:-3], "--metrics", "core"], capture_output=True, timeout=300).returncode
+        == 0
+    )
+    miss = subprocess.run([*usvlab_cmd, "metrics", str(nokeep)], capture_output=True, text=True, timeout=60)
+    assert miss.returncode == 2 and "--keep-runs" in miss.stderr
+
+
+def test_every_multi_run_command_goes_through_the_engine(tmp_path):
+    """compare writes the result store's table too."""
+    from usvlab.templates import template_path
+
+    reg = make_registry()
+    sc = api.load(template_path("paper/head_on"), ["duration=20"], registry=reg)
+    api.compare(sc, ["pvo", "none"], tmp_path / "cmp", registry=reg, workers=1, figures=False)
+    df = load_results(tmp_path / "cmp")
+    assert sorted(df["avoidance"]) == ["none", "pvo"] and "colreg_score" in df
+
+
+def test_execute_outcomes_follow_the_jobs(suite):
+    reg = make_registry()
+    scs = [api.load(p, registry=reg) for p in sorted(suite.iterdir())[:2]]
+    jobs = [Job(s.name, "pvo", None, scenario=s.with_component("avoidance", "pvo", registry=reg)) for s in scs]
+    jobs.append(Job("broken", "pvo", None, error="scenario could not be built: because"))
+    out = execute(jobs, reg, workers=2, metrics=["core"])
+    assert [o.scenario for o in out] == [s.name for s in scs] + ["broken"]
+    assert out[0].ok and out[1].ok and not out[2].ok and "because" in (out[2].error or "")
+    assert sys.modules.get("usvlab.batch") is not None
