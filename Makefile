@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= runs/paper
 
-.PHONY: setup demo test test-fast lint docs bench figures clean
+.PHONY: setup demo test test-fast lint docs bench bench-large figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -46,6 +46,10 @@ test-fast: setup $(VENV)/.installed-example
 
 bench: setup
 	$(BIN)/usvlab bench
+
+# The 1,000-scenario x 3-policy batch on every core (several minutes).
+bench-large: setup
+	$(BIN)/usvlab bench --large 1000
 
 # Refresh the documentation's figures from a fresh run of the paper's experiments.
 figures: demo

@@ -15,6 +15,7 @@ nav:
   - Python API: api.md
   - Reproducing the paper: paper.md
   - Beyond the paper: beyond.md
+  - Batches at scale: batches.md
   - Benchmarks: benchmarks.md
 exclude_docs: |
   examples/

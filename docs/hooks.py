@@ -63,16 +63,16 @@ def scenario_schema() -> str:
 
 
 def families() -> str:
-    from usvlab.families import FAMILIES
+    from usvlab.families import ALL_FAMILIES
 
     rows = ["| family | base class | registration hook | default | what it does |", "|---|---|---|---|---|"]
-    for f in FAMILIES.values():
+    for f in ALL_FAMILIES.values():
         rows.append(f"| `{f.name}` | `usvlab.{f.base.__name__}` | `{f.hook_name}` | `{f.default}` | {f.description} |")
     return "\n".join(rows)
 
 
 def components() -> str:
-    from usvlab.families import FAMILIES
+    from usvlab.families import ALL_FAMILIES
     from usvlab.reference import component_table
     from usvlab.registry import make_registry
 
@@ -80,7 +80,7 @@ def components() -> str:
     table = component_table(registry)
     parts = []
     for family, comps in table.items():
-        parts.append(f"### {family}\n\n{FAMILIES[family].description}.\n")
+        parts.append(f"### {family}\n\n{ALL_FAMILIES[family].description}.\n")
         for c in comps:
             parts.append(f"#### `{c['kind']}`\n\n{c['doc']} (`{c['class']}`)\n")
             if c["params"]:

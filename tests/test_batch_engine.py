@@ -299,3 +299,20 @@ def test_execute_outcomes_follow_the_jobs(suite):
     assert [o.scenario for o in out] == [s.name for s in scs] + ["broken"]
     assert out[0].ok and out[1].ok and not out[2].ok and "because" in (out[2].error or "")
     assert sys.modules.get("usvlab.batch") is not None
+
+
+def test_metric_parameters_from_the_command_line(usvlab_cmd, suite, tmp_path):
+    import json
+
+    store = tmp_path / "st"
+    cmd = [*usvlab_cmd, "batch", str(suite), "--out", str(store), "--avoidance", "pvo", "--metrics", "core,colregs"]
+    p = subprocess.run([*cmd, "--metric-param", "colregs.early_tcpa=99", "--metric-param", "colregs.late_tcpa=98"],
+                       capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert json.loads((store / "batch.json").read_text())["metrics"]["colregs"]["early_tcpa"] == 99
+    df = load_results(store)
+    early = [e.get("early") for v in df["colregs"] for e in json.loads(v).values() if "early" in e]
+    assert early and all(x == 0.0 for x in early)  # no action is that early
+    bad = subprocess.run([*cmd, "--out", str(tmp_path / "b"), "--metric-param", "colregs.early_tcpa=-1"],
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert bad.returncode == 2 and "early_tcpa" in bad.stderr and "Traceback" not in bad.stderr

@@ -418,7 +418,7 @@ def batch(
     import platform
 
     from . import __version__
-    from .batch import Job, execute, variant
+    from .batch import Job, execute, metric_plugins, variant
     from .extensions import Executor
     from .store import ResultStore
     from .suite import expand
@@ -451,6 +451,7 @@ def batch(
                 "sources": [str(s) for s in sources],
                 "policies": list(policies),
                 "overrides": list(overrides),
+                "metrics": {m.kind: m.params.model_dump(mode="json") for m in metric_plugins(registry, metrics)},
                 "executor": ex.describe(),
                 "runs": len(jobs),
                 "scenarios": len(scenarios),

@@ -148,7 +148,19 @@ def metric_plugins(registry: Registry, choice: MetricChoice = None) -> list[Metr
         items = [(k, dict(v)) for k, v in choice.items()]
     else:
         items = [(k, {}) for k in choice]
-    return [registry.build(Metric, k, p) for k, p in items]
+    from pydantic import ValidationError
+
+    from .config import validation_problems
+    from .errors import ConfigError
+
+    out = []
+    for k, p in items:
+        cls = registry.get("metric", k)
+        try:
+            out.append(registry.build(Metric, k, cls.Params.model_validate(dict(p))))
+        except ValidationError as exc:
+            raise ConfigError(f"parameters of metric {k!r}", validation_problems(exc, cls.Params)) from None
+    return out
 
 
 @dataclass(frozen=True)

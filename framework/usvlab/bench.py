@@ -13,7 +13,13 @@
   other policies in ``realtime_factor_multi_vessel_by_policy``;
 * ``batch``: Monte-Carlo random encounters with ``pvo`` (outputs written, no
   figures), runs and simulated seconds per wall second, serial and with one
-  process per core.
+  process per core;
+* ``batch_runs_per_s``: ``usvlab batch`` on a generated 100-scenario COLREG suite with ``pvo``
+  (every metric plugin, the result store, no run outputs kept) on 1 and 2 workers, their ratio
+  ``batch_scaling_2_workers``, and ``store_overhead_ms_per_run`` (time spent writing the
+  results table per run);
+* with ``--large N`` (``make bench-large``): ``large_batch``, the wall time of an N-scenario suite
+  with ``pvo``, ``vo`` and ``sbg_srf`` on every core.
 """
 
 from __future__ import annotations
@@ -87,7 +93,30 @@ def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
     return out
 
 
-def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dict[str, Any]:
+def suite_batch(n_scenarios: int, policies: tuple[str, ...], workers: int, registry: Registry) -> dict[str, float]:
+    """``usvlab batch`` on a generated COLREG suite of ``n_scenarios``: runs per second and store overhead."""
+    import tempfile
+    from pathlib import Path
+
+    from .api import batch, generate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        suite = Path(tmp) / "suite"
+        generate("colreg", suite, count=n_scenarios, seed=2026, params={"targets": [1, 2]}, registry=registry)
+        t0 = time.perf_counter()
+        res = batch([suite], Path(tmp) / "store", policies=policies, workers=workers, registry=registry)
+        wall = time.perf_counter() - t0
+    runs = len(res.outcomes)
+    return {
+        "runs": runs,
+        "failed": len(res.failed),
+        "wall_s": wall,
+        "runs_per_s": runs / wall,
+        "store_overhead_ms_per_run": 1e3 * res.store_seconds / max(runs, 1),
+    }
+
+
+def run_benchmarks(quick: bool = False, registry: Registry | None = None, large: int = 0) -> dict[str, Any]:
     """Measure and return the figures described in the module docstring."""
     registry = registry or default_registry()
     min_time = 0.2 if quick else 1.0
@@ -147,6 +176,17 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None) -> dic
     out["realtime_factor_multi_vessel"] = rtf["pvo"]
     out["realtime_factor_multi_vessel_by_policy"] = rtf
     out["batch"] = batch_throughput(4 if quick else 16, registry)
+    n_suite = 10 if quick else 100
+    suite_batch(2, ("pvo",), 1, registry)  # warm-up: compiled kernels and caches
+    per_workers = {w: suite_batch(n_suite, ("pvo",), w, registry) for w in (1, 2)}
+    out["batch_runs_per_s"] = {f"workers_{w}": r["runs_per_s"] for w, r in per_workers.items()}
+    out["batch_scaling_2_workers"] = per_workers[2]["runs_per_s"] / per_workers[1]["runs_per_s"]
+    out["store_overhead_ms_per_run"] = max(r["store_overhead_ms_per_run"] for r in per_workers.values())
+    out["batch_suite_scenarios"] = n_suite
+    if large:
+        from .batch import default_workers
+
+        out["large_batch"] = suite_batch(large, ("pvo", "vo", "sbg_srf"), default_workers(), registry)
     import numba
 
     out["machine"] = {

@@ -306,12 +306,15 @@ def montecarlo(
 def bench(
     quick: Annotated[bool, typer.Option(help="short measurement (for smoke tests)")] = False,
     output: Annotated[Optional[Path], typer.Option("--output", "-o", help="also write the JSON here")] = None,
+    large: Annotated[
+        int, typer.Option(min=0, help="also time a batch of this many generated scenarios x (pvo, vo, sbg_srf) on every core")
+    ] = 0,
 ) -> None:
     """Measure the hot paths and print the figures as JSON (see usvlab.bench)."""
     from .bench import run_benchmarks
     from .storage import atomic_write_json
 
-    figures = run_benchmarks(quick=quick)
+    figures = run_benchmarks(quick=quick, large=large)
     typer.echo(json.dumps(figures, indent=2))
     if output is not None:
         atomic_write_json(output, figures)
@@ -439,6 +442,21 @@ def _parse_sets(items: list[str] | None) -> dict[str, Any]:
     return apply_overrides({}, items or [], source="--set")
 
 
+def _metric_choice(kinds: str | None, params: list[str] | None) -> Any:
+    """``--metrics`` and ``--metric-param`` as the engine's metric choice."""
+    if not params:
+        return _policies(kinds) if kinds else None
+    from .registry import default_registry
+
+    by_kind = _parse_sets(params)
+    chosen = _policies(kinds) if kinds else default_registry().names("metric")
+    for k in by_kind:
+        if k not in chosen:
+            default_registry().info("metric", k)  # an unknown kind suggests close ones
+            raise UsvlabError(f"--metric-param {k}.*: metric {k!r} is not among --metrics {','.join(chosen)}")
+    return {k: by_kind.get(k, {}) for k in chosen}
+
+
 @app.command("batch")
 @handle_errors
 def batch_cmd(
@@ -455,6 +473,9 @@ def batch_cmd(
     keep_runs: Annotated[bool, typer.Option(help="keep each run's config, trajectory and metrics under runs/")] = False,
     figures: Annotated[bool, typer.Option(help="write each run's figures (keeps the runs)")] = False,
     metrics: Annotated[Optional[str], typer.Option(help="comma-separated metric plugins (default: every registered one)")] = None,
+    metric_param: Annotated[
+        Optional[list[str]], typer.Option(help="a metric's parameter: KIND.param=value, e.g. colregs.early_tcpa=20 (repeatable)")
+    ] = None,
     set_: SetOpt = None,
 ) -> None:
     """Every scenario of the suites with every policy, into a result store (results.parquet)."""
@@ -473,7 +494,7 @@ def batch_cmd(
             overwrite=overwrite,
             keep_runs=keep_runs,
             figures=figures,
-            metrics=_policies(metrics) if metrics else None,
+            metrics=_metric_choice(metrics, metric_param),
             overrides=set_ or [],
             progress=bar,
         )
