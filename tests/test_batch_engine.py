@@ -206,8 +206,11 @@ def test_store_is_readable_while_written_and_replaces_rows_by_key(tmp_path):
     st.add({"scenario": "a", "avoidance": "pvo", "status": "failed", "error": "boom", "config_hash": "k1"})
     assert load_results(tmp_path)["status"].tolist() == ["failed"]
     st.add({"scenario": "a", "avoidance": "pvo", "status": "ok", "config_hash": "k1", "x": 1.5, "per": {"T1": 2.0}})
-    df = load_results(tmp_path)
+    st.add({"scenario": "b", "avoidance": "pvo", "status": "failed", "error": "x", "config_hash": "k2"})
+    st.flush()  # (a flush may also be due by the interval, which grows with the cost of a write)
+    df = load_results(tmp_path).set_index("config_hash").loc[["k1"]]
     assert len(df) == 1 and df["status"].iloc[0] == "ok" and df["per"].iloc[0] == '{"T1": 2.0}'
+    assert len(load_results(tmp_path)) == 2
     assert ResultStore(tmp_path, resume=True).done() == {"k1"}
     with pytest.raises(UsvlabError, match="--resume"):
         ResultStore(tmp_path)

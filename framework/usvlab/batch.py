@@ -312,7 +312,7 @@ def execute(
     finally:
         results.close()
     if store is not None:
-        store.flush()
+        store.flush(final=True)
     return [_outcome(job, row) for job, row in zip(jobs, rows) if row is not None]
 
 

@@ -74,7 +74,7 @@ def load_results(root: str | Path) -> pd.DataFrame:
 
 
 class ResultStore:
-    """The rows of a batch, kept in memory and written to ``results.parquet`` as they come.
+    """The rows of a batch, written to ``results.parquet`` as they come.
 
     Parameters
     ----------
@@ -86,7 +86,12 @@ class ResultStore:
         Start empty even if the folder holds a table.  Without ``resume`` or ``overwrite`` a
         folder that holds a table is refused, so no result is lost by mistake.
     flush_interval
-        Seconds between two writes of the table while rows arrive.
+        Seconds between two writes of the table while rows arrive; the interval grows to 50
+        times the duration of the last write, so that writing never takes more than about 2 %
+        of a long batch however large its table.
+
+    Only the rows added since the last write are turned into a table at each write; the
+    rows already written are kept as one table and concatenated with them.
     """
 
     def __init__(self, root: str | Path, *, resume: bool = False, overwrite: bool = False, flush_interval: float = 2.0):
@@ -94,12 +99,17 @@ class ResultStore:
         self.path = results_path(self.root)
         self.flush_interval = flush_interval
         self._rows: dict[str, dict[str, Any]] = {}
-        self._dirty = False
+        self._pending: dict[str, dict[str, Any]] = {}
+        self._written = _empty_table()
         self._last_flush = time.monotonic()
+        self._last_cost = 0.0
         self.flush_seconds = 0.0  # time spent writing the table, for the benchmark
         if self.path.exists():
             if resume:
-                for row in pd.read_parquet(self.path).to_dict("records"):
+                import pyarrow.parquet as pq
+
+                self._written = pq.read_table(self.path)
+                for row in self._written.to_pandas().to_dict("records"):
                     self._rows[str(row["config_hash"])] = {str(k): (None if _missing(v) else v) for k, v in row.items()}
             elif not overwrite:
                 raise UsvlabError(
@@ -121,42 +131,72 @@ class ResultStore:
 
     def add(self, row: Mapping[str, Any]) -> None:
         """Add (or replace, by ``config_hash``) one run's row; the table is written if it is due."""
-        self._rows[str(row["config_hash"])] = {k: cell(v) for k, v in row.items()}
-        self._dirty = True
-        if time.monotonic() - self._last_flush >= self.flush_interval:
+        key = str(row["config_hash"])
+        self._rows[key] = self._pending[key] = {k: cell(v) for k, v in row.items()}
+        if time.monotonic() - self._last_flush >= max(self.flush_interval, 50.0 * self._last_cost):
             self.flush()
 
     def update(self, rows: Iterable[Mapping[str, Any]]) -> None:
         """Replace the values of stored rows (matched by ``config_hash``), then write the table."""
         for r in rows:
             key = str(r["config_hash"])
-            self._rows.setdefault(key, {}).update({k: cell(v) for k, v in r.items()})
-        self._dirty = True
-        self.flush()
+            merged = {**self._rows.get(key, {}), **{k: cell(v) for k, v in r.items()}}
+            self._rows[key] = self._pending[key] = merged
+        self.flush(final=True)
 
     def frame(self) -> pd.DataFrame:
-        """The rows as a table, meta columns first, the others sorted."""
-        frame = pd.DataFrame(list(self._rows.values()))
-        if frame.empty:
-            return pd.DataFrame(columns=list(META_COLUMNS))
-        for c in META_COLUMNS:
-            if c not in frame.columns:
-                frame[c] = None
-        rest = sorted(c for c in frame.columns if c not in META_COLUMNS)
-        frame = frame[[*META_COLUMNS, *rest]]
-        return frame.sort_values(["scenario", "avoidance"], kind="stable").reset_index(drop=True)
+        """Every row as a table, meta columns first, the others sorted, rows by scenario and policy."""
+        return _ordered(pd.DataFrame(list(self._rows.values())), sort=True)
 
-    def flush(self) -> None:
-        """Write the table now (atomically) if anything changed since the last write."""
-        if not self._dirty:
+    def flush(self, *, final: bool = False) -> None:
+        """Write the table now (atomically) if anything changed; ``final`` also sorts its rows.
+
+        The rows already written stay an Arrow table; only the new rows are converted, and the
+        two are concatenated (types promoted where a column was empty before).
+        """
+        import pyarrow as pa
+        import pyarrow.compute as pc
+        import pyarrow.parquet as pq
+
+        if not self._pending and not final:
             return
         t0 = time.perf_counter()
-        frame = self.frame()
+        new = pa.Table.from_pandas(pd.DataFrame(list(self._pending.values())), preserve_index=False)
+        old = self._written
+        if old.num_rows and self._pending:
+            old = old.filter(pc.invert(pc.is_in(old["config_hash"].cast(pa.string()), pa.array(list(self._pending)))))
+        table = pa.concat_tables([t for t in (old, new) if t.num_columns], promote_options="permissive").combine_chunks()
+        names = table.column_names
+        table = table.select([c for c in META_COLUMNS if c in names] + sorted(c for c in names if c not in META_COLUMNS))
+        if final and table.num_rows:
+            table = table.sort_by([("scenario", "ascending"), ("avoidance", "ascending")])
         with atomic_path(self.path) as tmp:
-            frame.to_parquet(tmp, index=False)
-        self.flush_seconds += time.perf_counter() - t0
-        self._dirty = False
+            pq.write_table(table, tmp)
+        self._written = table
+        self._pending.clear()
+        self._last_cost = time.perf_counter() - t0
+        self.flush_seconds += self._last_cost
         self._last_flush = time.monotonic()
+
+
+def _empty_table() -> Any:
+    import pyarrow as pa
+
+    return pa.table({})
+
+
+def _ordered(frame: pd.DataFrame, *, sort: bool) -> pd.DataFrame:
+    """``frame`` with the meta columns first and the others sorted (rows by scenario and policy if ``sort``)."""
+    if frame.empty and not len(frame.columns):
+        return pd.DataFrame(columns=list(META_COLUMNS))
+    for c in META_COLUMNS:
+        if c not in frame.columns:
+            frame[c] = None
+    rest = sorted(c for c in frame.columns if c not in META_COLUMNS)
+    frame = frame[[*META_COLUMNS, *rest]]
+    if sort:
+        frame = frame.sort_values(["scenario", "avoidance"], kind="stable").reset_index(drop=True)
+    return frame
 
 
 def _missing(v: Any) -> bool:
