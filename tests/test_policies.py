@@ -112,7 +112,8 @@ def test_choice_is_outside_the_tvo_whenever_a_free_candidate_exists(shared_regis
     pol = make(shared_registry, name)
     eta, obs = rotate_scene(0.0, heading, u, obs_list)
     d = pol.decide(0.0, eta, np.array([u, 0.0, 0.0]), obs, command(u, heading))
-    if d.mode == "path_following":
+    if d.mode in pol.passive_modes:  # no search: the command passed through (following the path, or standing on)
+        assert pol.last is None or d.mode == "path_following"
         return
     grid_v = course_velocity(pol.grid_speeds, eta[2] + pol.grid_offsets)
     tvo = in_total_velocity_obstacle(eta[:2], grid_v, obs.position, obs.velocity, pol.radius, pol.horizon)
