@@ -134,3 +134,25 @@ def test_thresholds_are_parameters(shared_registry):
     strict = shared_registry.build(Metric, "colregs", {"early_tcpa": 59.0, "late_tcpa": 58.0})
     rec = head_on(shared_registry, 35.0)
     assert strict.compute(rec)["colregs"]["T1"]["early"] == 0.0
+
+
+def test_a_give_way_duty_to_another_vessel_ends_the_stand_on_hold(shared_registry, colregs):
+    # stand-on to T1 (from port) and give-way to T2 (head-on) at once: the turn for T2 is no breach of rule 17
+    own = track(35.0, 15.0)
+    rec = record(shared_registry, own, (300.0, -240.0), 90.0, 4.0)
+    t, x, y = own[0], own[1], own[2]
+    rec.trajectory = rec.trajectory.assign(
+        **{"obs.T2.x": 600.0 - U * t, "obs.T2.y": 0.0, "obs.T2.course": math.pi, "obs.T2.speed": U}
+    )
+    rec.trajectory["obs.T2.distance"] = np.hypot(rec.trajectory["obs.T2.x"] - x, -y)
+    rec.scenario = rec.scenario.with_changes(
+        {"obstacles": [*[o.model_dump() for o in rec.scenario.obstacles],
+                       {"name": "T2", "position": [600.0, 0.0], "heading_deg": 180.0, "speed": U}]},
+        registry=shared_registry,
+    )  # fmt: skip
+    out = colregs.compute(rec)
+    assert out["colregs"]["T2"]["role"] == "give_way" and out["colregs"]["T1"]["role"] == "stand_on"
+    assert out["colregs"]["T1"]["give_way_elsewhere_at"] is not None
+    assert out["colregs"]["T1"]["kept_course_and_speed"] == 1.0
+    alone = colregs.compute(record(shared_registry, own, (300.0, -240.0), 90.0, 4.0))
+    assert alone["colregs"]["T1"]["kept_course_and_speed"] == 0.0  # the same turn without the other duty

@@ -28,7 +28,9 @@ risk; the window is from the first risk to the closest approach):
   within ``crossing_range`` m;
 * *kept course and speed* (rule 17(a)(i)): from the first risk until the stand-on vessel may act
   (the obstacle's DCPA is below ``d_min`` and its TCPA within ``stand_on_tcpa`` s or its range
-  within ``stand_on_range`` m; the defaults of usvlab's stand-on trigger) the heading stays within
+  within ``stand_on_range`` m; the defaults of usvlab's stand-on trigger), or until it has a
+  give-way duty towards another vessel at risk (it cannot stand on and give way at once, rule
+  2(b)), the heading stays within
   ``stand_on_course_deg`` and the speed within ``stand_on_speed_ratio``; beyond those a score
   falling linearly to 0 at the readily-apparent thresholds;
 * *no port turn* (rule 17(c)): once it may act, a stand-on vessel with the obstacle on its port
@@ -105,7 +107,16 @@ class ColregCompliance(Metric):
     params: Params
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
-        per = {o.name: self.evaluate(run, o.name) for o in run.scenario.obstacles}
+        names = [o.name for o in run.scenario.obstacles]
+        pre = {n: self.risk_and_role(run, n) for n in names}
+        n_steps = len(run.trajectory)
+        per = {}
+        for n in names:
+            duty = np.zeros(n_steps, dtype=bool)  # a give-way duty towards another vessel at risk
+            for m, (risk, role) in pre.items():
+                if m != n and role in ("give_way", "overtaking"):
+                    duty |= risk
+            per[n] = self.evaluate(run, n, duty)
         risky = {n: e for n, e in per.items() if e["risk"]}
         out: dict[str, MetricValue] = {
             "encounter": "+".join(sorted(e["type"] for e in risky.values())) or "none",
@@ -121,8 +132,32 @@ class ColregCompliance(Metric):
         out["colregs"] = json.loads(json.dumps(per))  # plain JSON types
         return out
 
-    def evaluate(self, run: RunRecord, name: str) -> dict[str, Any]:
-        """The evaluation of one obstacle (see the module docstring)."""
+    def risk_and_role(self, run: RunRecord, name: str) -> tuple[np.ndarray, str]:
+        """Per step, the collision risk with obstacle ``name``; and the own role at its first risk."""
+        from usvlab.colregs import classify, role_of
+        from usvlab.cpa import collision_risk, cpa
+        from usvlab.engine import obstacle_column
+        from usvlab.kinematics import course_velocity, ned_velocity
+
+        df, ev = run.trajectory, run.scenario.evaluation
+        eta = df[["x", "y", "psi"]].to_numpy()
+        v_a = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
+        p_b = df[[obstacle_column(name, "x"), obstacle_column(name, "y")]].to_numpy()
+        chi_b = df[obstacle_column(name, "course")].to_numpy()
+        v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), chi_b)
+        tcpa, dcpa = cpa(eta[:, :2], v_a, p_b, v_b)
+        risk = np.asarray(collision_risk(tcpa, dcpa, ev.t_max, ev.d_min))
+        k0 = int(np.argmax(risk)) if risk.any() else 0
+        code = classify(eta[k0, :2], float(eta[k0, 2]), v_a[k0], p_b[k0 : k0 + 1], chi_b[k0 : k0 + 1], v_b[k0 : k0 + 1])[0]
+        return risk, role_of(int(code)).value
+
+    def evaluate(self, run: RunRecord, name: str, duty_elsewhere: np.ndarray | None = None) -> dict[str, Any]:
+        """The evaluation of one obstacle (see the module docstring).
+
+        ``duty_elsewhere`` marks the steps at which the own ship has a give-way duty towards
+        another vessel at risk: a stand-on role's hold ends there (rule 2(b): it cannot keep
+        course and speed and give way at once).
+        """
         from usvlab.colregs import Encounter, classify, role_of
         from usvlab.cpa import collision_risk, cpa
         from usvlab.engine import obstacle_column
@@ -197,7 +232,10 @@ class ColregCompliance(Metric):
             may_act = (dcpa < ev.d_min) & (((tcpa >= 0) & (tcpa <= p.stand_on_tcpa)) | (dist <= p.stand_on_range))
             may_act[:k0] = False
             k_act = int(np.argmax(may_act)) if may_act.any() else k_cpa + 1
-            hold = slice(0, max(0, min(k_act, k_cpa + 1) - k0))
+            duty = np.zeros(len(t), dtype=bool) if duty_elsewhere is None else duty_elsewhere.copy()
+            duty[:k0] = False
+            k_duty = int(np.argmax(duty)) if duty.any() else k_cpa + 1
+            hold = slice(0, max(0, min(k_act, k_duty, k_cpa + 1) - k0))
             dev_c = float(np.abs(dpsi[hold]).max()) if len(dpsi[hold]) else 0.0
             dev_s = float(np.abs(dspeed[hold]).max()) if len(dspeed[hold]) else 0.0
             keep = min(
@@ -215,6 +253,7 @@ class ColregCompliance(Metric):
                 "kept_course_and_speed": keep,
                 "no_port_turn": no_port,
                 "may_act_at": None if k_act > k_cpa else float(t[k_act]),
+                "give_way_elsewhere_at": None if k_duty > k_cpa else float(t[k_duty]),
                 "hold_heading_change_deg": dev_c,
                 "hold_speed_change": dev_s,
             }
