@@ -285,13 +285,14 @@ def _ablation_variants() -> dict[str, tuple[str, dict[str, Any]]]:
     from usvlab_avoidance.vo import SearchParams
 
     literal = SearchParams.paper_literal()
-    persistence = {**literal, "decision": "persistent", "handback": "clear"}
+    persistence = {**literal, "decision": "persistent", "handback": "clear", "handback_requires_opening": False}
     return {
         "vo, paper-literal": ("vo", literal),
         "vo, persistence only": ("vo", persistence),
         "vo (defaults)": ("vo", {}),
         "pvo, paper-literal": ("pvo", literal),
         "pvo, persistence only": ("pvo", persistence),
+        "pvo, hand back once past": ("pvo", {"handback_requires_opening": True}),
         "pvo (defaults)": ("pvo", {}),
         "sbg_srf (defaults)": ("sbg_srf", {}),
     }
@@ -307,7 +308,8 @@ def ablation(
 
     Variants (:func:`_ablation_variants`): the paper read literally (a search at every sample,
     Step 1 duties, raw cost, zero margin), the same with persistent decisions and the hand-back
-    with hysteresis only, and the defaults, for ``vo`` and ``pvo``; ``sbg_srf`` with its defaults.
+    with hysteresis only, and the defaults, for ``vo`` and ``pvo``; ``pvo`` with the defaults but
+    handing back only once the avoided vessels are past and opening; ``sbg_srf`` with its defaults.
     Writes every run under ``out_dir/runs``, ``ablation.csv`` (one row per run) and
     ``ablation.md`` (one row per scenario set and variant); returns the summary.
     """
