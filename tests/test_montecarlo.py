@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 from usvlab.cpa import cpa
 from usvlab.errors import ConfigError
 from usvlab.kinematics import course_velocity
-from usvlab.montecarlo import MonteCarloSpec, _wilson, base_scenario, load_spec, run_batch, sample_obstacles
+from usvlab.montecarlo import MonteCarloSpec, base_scenario, load_spec, run_batch, sample_obstacles
 from usvlab.registry import make_registry
+from usvlab.report import wilson as _wilson
 from usvlab.templates import list_templates
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

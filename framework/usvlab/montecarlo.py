@@ -244,21 +244,12 @@ def _write_batch(
     return summary
 
 
-def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a proportion."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
 def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: int = 0) -> pd.DataFrame:
     """Per policy: rates with 95 % Wilson intervals, distance statistics, and a paired bootstrap interval
     of the mean difference in minimum distance against the first policy (scipy.stats.bootstrap)."""
     from scipy import stats
+
+    from .report import wilson
 
     ok = frame[frame["status"] == "ok"]
     ref = policies[0]
@@ -273,7 +264,7 @@ def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: 
         }
         for key, col in (("collision", "collided"), ("violation", "safety_violated"), ("goal", "reached_goal")):
             k = int(f[col].sum()) if n else 0
-            lo, hi = _wilson(k, n)
+            lo, hi = wilson(k, n)
             row[f"{key}_rate"], row[f"{key}_ci_low"], row[f"{key}_ci_high"] = (k / n if n else math.nan), lo, hi
         md = f["min_distance"].to_numpy(dtype=float)
         row["min_distance_mean"] = float(np.mean(md)) if n else math.nan
