@@ -144,6 +144,8 @@ def test_an_existing_store_needs_resume_or_overwrite(usvlab_cmd, suite, tmp_path
     assert again.returncode == 2 and "--resume" in again.stderr and "4 run(s)" in again.stderr
     resumed = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0 and "0 run(s) done, 4 already in the store" in resumed.stdout
+    # not a terminal: quiet progress lines with counts, failures, rate and ETA instead of a bar
+    assert "batch: 4/4 runs, 0 failed" in resumed.stderr and "runs/s, ETA" in resumed.stderr
     assert len(load_results(store)) == 4
 
 

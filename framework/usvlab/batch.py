@@ -288,6 +288,8 @@ def execute(
             todo.append(i)
     total, done, failed = len(jobs), len(jobs) - len(todo), 0
     tasks = [Task(jobs[i], registry, chosen, figures) for i in todo]
+    if progress:
+        progress(done, total, failed)  # where a resumed batch starts
     results = executor.map_unordered(run_task, tasks)
     try:
         for j, row in results:

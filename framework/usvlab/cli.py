@@ -395,6 +395,7 @@ class BatchProgress:
         self.last_line = 0.0
         self.bar: Any = None
         self.task: Any = None
+        self.first: int | None = None
 
     def __enter__(self) -> BatchProgress:
         if self.tty:
@@ -425,14 +426,16 @@ class BatchProgress:
         import time
 
         now = time.monotonic()
-        rate = done / max(now - self.t0, 1e-9)
+        if self.first is None:  # the first call tells how many runs a resumed batch had already
+            self.first = done
+        rate = (done - self.first) / max(now - self.t0, 1e-9)
         if self.bar is not None:
             self.bar.update(self.task, completed=done, total=total, rate=f"{rate:.1f}", failed=failed)
             return
         if done == total or now - self.last_line >= 10.0:
             self.last_line = now
-            eta = (total - done) / rate if rate > 0 else float("nan")
-            typer.echo(f"{self.label}: {done}/{total} runs, {failed} failed, {rate:.1f} runs/s, ETA {eta:.0f} s", err=True)
+            eta = f"{(total - done) / rate:.0f} s" if rate > 0 and done < total else ("0 s" if done == total else "-")
+            typer.echo(f"{self.label}: {done}/{total} runs, {failed} failed, {rate:.1f} runs/s, ETA {eta}", err=True)
 
 
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:

@@ -189,7 +189,8 @@ def distribution_figure(results: pd.DataFrame, d_min: float | None) -> Any:
     fig = Figure(figsize=(11, 7.5))
     axes = fig.subplots(2, 2).ravel()
     for ax, (col, label) in zip(axes, panels):
-        for i, pol in enumerate(dict.fromkeys(results["avoidance"].astype(str))):
+        order = list(results["avoidance"].cat.categories) if hasattr(results["avoidance"], "cat") else []
+        for i, pol in enumerate(order or dict.fromkeys(results["avoidance"].astype(str))):
             if col not in ok:
                 continue
             v = np.sort(pd.to_numeric(ok.loc[ok["avoidance"] == pol, col], errors="coerce").dropna().to_numpy(dtype=float))
