@@ -321,3 +321,33 @@ def test_metric_parameters_from_the_command_line(usvlab_cmd, suite, tmp_path):
     bad = subprocess.run([*cmd, "--out", str(tmp_path / "b"), "--metric-param", "colregs.early_tcpa=-1"],
                          capture_output=True, text=True, timeout=120)  # fmt: skip
     assert bad.returncode == 2 and "early_tcpa" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_report_works_on_a_partial_store(tmp_path):
+    """A report of the rows written so far: no batch.json yet, a failed run, metrics missing for some columns."""
+    from usvlab.report import build_report
+
+    st = ResultStore(tmp_path, flush_interval=0.0)
+    st.add(
+        {
+            "scenario": "a",
+            "avoidance": "pvo",
+            "status": "ok",
+            "config_hash": "k1",
+            "min_distance": 25.0,
+            "collided": False,
+            "safety_violated": False,
+            "reached_goal": True,
+            "encounter": "head_on",
+            "d_min": 20.0,
+        }
+    )
+    st.add({"scenario": "a", "avoidance": "vo", "status": "failed", "error": "the closed-loop prediction diverged",
+            "config_hash": "k2"})  # fmt: skip
+    st.flush()
+    html, md = build_report(tmp_path)
+    text = md.read_text()
+    assert "2 run(s) of 1 scenario(s)" in text and "1 failed" in text
+    assert "| pvo " in text and "0.0 % [0.0, 79.3]" in text  # one run: a wide interval
+    assert "the closed-loop prediction diverged" in html.read_text()
+    assert "trajectories need &#x27;usvlab batch --keep-runs&#x27;" in html.read_text()

@@ -201,7 +201,8 @@ def distribution_figure(results: pd.DataFrame, d_min: float | None) -> Any:
         ax.set_xlabel(label)
         ax.set_ylabel("fraction of runs")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     return fig
 
 

@@ -77,6 +77,30 @@ def _wrap_deg(a: np.ndarray) -> np.ndarray:
     return (a + 180.0) % 360.0 - 180.0
 
 
+class _Geometry:
+    """The own ship and obstacle ``name`` over a run: CPA per step, risk by eq. (5), encounter at first risk."""
+
+    def __init__(self, run: RunRecord, name: str) -> None:
+        from usvlab.colregs import Encounter, classify, role_of
+        from usvlab.cpa import collision_risk, cpa
+        from usvlab.engine import obstacle_column
+        from usvlab.kinematics import course_velocity, ned_velocity
+
+        df, ev = run.trajectory, run.scenario.evaluation
+        self.t = df["t"].to_numpy()
+        self.eta = eta = df[["x", "y", "psi"]].to_numpy()
+        self.v_a = v_a = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
+        self.p_b = p_b = df[[obstacle_column(name, "x"), obstacle_column(name, "y")]].to_numpy()
+        self.chi_b = chi_b = df[obstacle_column(name, "course")].to_numpy()
+        v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), chi_b)
+        self.dist = df[obstacle_column(name, "distance")].to_numpy()
+        self.tcpa, self.dcpa = cpa(eta[:, :2], v_a, p_b, v_b)
+        self.risk = np.asarray(collision_risk(self.tcpa, self.dcpa, ev.t_max, ev.d_min))
+        self.k0 = k0 = int(np.argmax(self.risk)) if self.risk.any() else 0
+        code = int(classify(eta[k0, :2], float(eta[k0, 2]), v_a[k0], p_b[k0 : k0 + 1], chi_b[k0 : k0 + 1], v_b[k0 : k0 + 1])[0])
+        self.kind, self.role = Encounter(code).label, role_of(code).value
+
+
 class ColregCompliance(Metric):
     """Per obstacle: encounter, role, action, passing side and a score per COLREG rule (8, 13-17)."""
 
@@ -134,22 +158,8 @@ class ColregCompliance(Metric):
 
     def risk_and_role(self, run: RunRecord, name: str) -> tuple[np.ndarray, str]:
         """Per step, the collision risk with obstacle ``name``; and the own role at its first risk."""
-        from usvlab.colregs import classify, role_of
-        from usvlab.cpa import collision_risk, cpa
-        from usvlab.engine import obstacle_column
-        from usvlab.kinematics import course_velocity, ned_velocity
-
-        df, ev = run.trajectory, run.scenario.evaluation
-        eta = df[["x", "y", "psi"]].to_numpy()
-        v_a = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
-        p_b = df[[obstacle_column(name, "x"), obstacle_column(name, "y")]].to_numpy()
-        chi_b = df[obstacle_column(name, "course")].to_numpy()
-        v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), chi_b)
-        tcpa, dcpa = cpa(eta[:, :2], v_a, p_b, v_b)
-        risk = np.asarray(collision_risk(tcpa, dcpa, ev.t_max, ev.d_min))
-        k0 = int(np.argmax(risk)) if risk.any() else 0
-        code = classify(eta[k0, :2], float(eta[k0, 2]), v_a[k0], p_b[k0 : k0 + 1], chi_b[k0 : k0 + 1], v_b[k0 : k0 + 1])[0]
-        return risk, role_of(int(code)).value
+        g = _Geometry(run, name)
+        return g.risk, g.role
 
     def evaluate(self, run: RunRecord, name: str, duty_elsewhere: np.ndarray | None = None) -> dict[str, Any]:
         """The evaluation of one obstacle (see the module docstring).
@@ -158,26 +168,11 @@ class ColregCompliance(Metric):
         another vessel at risk: a stand-on role's hold ends there (rule 2(b): it cannot keep
         course and speed and give way at once).
         """
-        from usvlab.colregs import Encounter, classify, role_of
-        from usvlab.cpa import collision_risk, cpa
-        from usvlab.engine import obstacle_column
-        from usvlab.kinematics import course_velocity, ned_velocity
-
         p = self.params
-        sc, df = run.scenario, run.trajectory
-        ev = sc.evaluation
-        t = df["t"].to_numpy()
-        eta = df[["x", "y", "psi"]].to_numpy()
-        v_a = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
-        p_b = df[[obstacle_column(name, "x"), obstacle_column(name, "y")]].to_numpy()
-        chi_b = df[obstacle_column(name, "course")].to_numpy()
-        v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), chi_b)
-        dist = df[obstacle_column(name, "distance")].to_numpy()
-        tcpa, dcpa = cpa(eta[:, :2], v_a, p_b, v_b)
-        risk = collision_risk(tcpa, dcpa, ev.t_max, ev.d_min)
-        k0 = int(np.argmax(risk)) if risk.any() else 0
-        code = int(classify(eta[k0, :2], float(eta[k0, 2]), v_a[k0], p_b[k0 : k0 + 1], chi_b[k0 : k0 + 1], v_b[k0 : k0 + 1])[0])
-        kind, role = Encounter(code).label, role_of(code).value
+        g = _Geometry(run, name)
+        ev = run.scenario.evaluation
+        t, eta, v_a, p_b, chi_b, dist = g.t, g.eta, g.v_a, g.p_b, g.chi_b, g.dist
+        tcpa, dcpa, risk, k0, kind, role = g.tcpa, g.dcpa, g.risk, g.k0, g.kind, g.role
         entry: dict[str, Any] = {"type": kind, "role": role, "risk": bool(risk.any()), "at": float(t[k0])}
         if not risk.any():
             return entry
