@@ -445,6 +445,7 @@ def batch(
                     jobs.append(Job(sc.name, pol, where, scenario=built, tags={"suite": suite}))
                 except UsvlabError as exc:
                     jobs.append(Job(sc.name, pol, where, error=str(exc), tags={"suite": suite}))
+        chosen = metric_plugins(registry, metrics)
         done = store.done() if resume else set()
         skipped = sum(j.key in done for j in jobs)
         atomic_write_json(
@@ -453,7 +454,7 @@ def batch(
                 "sources": [str(s) for s in sources],
                 "policies": list(policies),
                 "overrides": list(overrides),
-                "metrics": {m.kind: m.params.model_dump(mode="json") for m in metric_plugins(registry, metrics)},
+                "metrics": {m.kind: m.params.model_dump(mode="json") for m in chosen},
                 "executor": ex.describe(),
                 "runs": len(jobs),
                 "scenarios": len(scenarios),
@@ -462,7 +463,7 @@ def batch(
             },
         )
         outcomes = execute(
-            jobs, registry, executor=ex, figures=figures, metrics=metrics, store=store, skip=done, progress=progress
+            jobs, registry, executor=ex, figures=figures, metrics=chosen, store=store, skip=done, progress=progress
         )
         return BatchResult(outcomes, store.frame(), out, skipped, store.flush_seconds)
 

@@ -60,9 +60,10 @@ TABLE_COLUMNS = [
 ]
 
 
-def config_hash(scenario: Scenario) -> str:
-    """A stable key of a resolved scenario: SHA-256 of its canonical JSON, 16 hex digits."""
-    text = json.dumps(scenario.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
+    """A stable key of a resolved scenario: SHA-256 of its canonical JSON (without the top-level
+    fields ``exclude``), 16 hex digits."""
+    text = json.dumps(scenario.model_dump(mode="json", exclude=exclude), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -136,18 +137,21 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-MetricChoice = Sequence[str] | Mapping[str, Mapping[str, Any]] | None
+MetricChoice = Sequence[str] | Sequence[Metric] | Mapping[str, Mapping[str, Any]] | None
 
 
 def metric_plugins(registry: Registry, choice: MetricChoice = None) -> list[Metric]:
-    """The metric plugins to compute: every registered one (``None``), the kinds named, or ``{kind: params}``."""
+    """The metric plugins to compute: every registered one (``None``), the kinds named, ``{kind: params}``,
+    or the metric objects themselves."""
+    if choice is not None and not isinstance(choice, Mapping) and all(isinstance(m, Metric) for m in choice):
+        return [m for m in choice if isinstance(m, Metric)]
     if choice is None:
         items: list[tuple[str, Mapping[str, Any]]] = [(k, {}) for k in registry.names("metric")]
         items.sort(key=lambda kp: kp[0] != "core")  # core first: its columns lead the table
     elif isinstance(choice, Mapping):
         items = [(k, dict(v)) for k, v in choice.items()]
     else:
-        items = [(k, {}) for k in choice]
+        items = [(str(k), {}) for k in choice]
     from pydantic import ValidationError
 
     from .config import validation_problems

@@ -62,6 +62,7 @@ Definitions (all in SI units, angles in rad unless the name says otherwise):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -142,27 +143,67 @@ def chatter(values: np.ndarray) -> int:
     return int(np.count_nonzero((b != a) & (c == a)))
 
 
-def encounters(scenario: Scenario, df: pd.DataFrame) -> dict[str, dict[str, Any]]:
-    """Encounter type and own role per obstacle at its first collision risk (see the module docstring)."""
+@dataclass(frozen=True)
+class EncounterGeometry:
+    """The own ship and one obstacle over a run (arrays of one row per step).
+
+    The CPA of the present velocities per step (eq. (4)), the collision risk by eq. (5) with
+    ``evaluation.t_max`` and ``evaluation.d_min``, the first step at risk ``k0`` (0 if never),
+    and the encounter type and own role classified at ``k0``.
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    v_own: np.ndarray
+    p_b: np.ndarray
+    course_b: np.ndarray
+    distance: np.ndarray
+    tcpa: np.ndarray
+    dcpa: np.ndarray
+    risk: np.ndarray
+    k0: int
+    kind: str
+    role: str
+
+
+def encounter_geometry(scenario: Scenario, df: pd.DataFrame, name: str) -> EncounterGeometry:
+    """The :class:`EncounterGeometry` of obstacle ``name`` in the trajectory table ``df``."""
     from .colregs import classify, role_of
     from .cpa import collision_risk, cpa
     from .kinematics import course_velocity, ned_velocity
 
-    if not scenario.obstacles:
-        return {}
     ev = scenario.evaluation
     eta = df[["x", "y", "psi"]].to_numpy()
     v_own = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
+    p_b = df[[obstacle_column(name, "x"), obstacle_column(name, "y")]].to_numpy()
+    course = df[obstacle_column(name, "course")].to_numpy()
+    v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), course)
+    t_cpa, d_cpa = cpa(eta[:, :2], v_own, p_b, v_b)
+    risk = np.asarray(collision_risk(t_cpa, d_cpa, ev.t_max, ev.d_min))
+    k = int(np.argmax(risk)) if risk.any() else 0
+    code = int(classify(eta[k, :2], float(eta[k, 2]), v_own[k], p_b[k : k + 1], course[k : k + 1], v_b[k : k + 1])[0])
+    return EncounterGeometry(
+        df["t"].to_numpy(),
+        eta,
+        v_own,
+        p_b,
+        course,
+        df[obstacle_column(name, "distance")].to_numpy(),
+        t_cpa,
+        d_cpa,
+        risk,
+        k,
+        Encounter(code).label,
+        role_of(code).value,
+    )
+
+
+def encounters(scenario: Scenario, df: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Encounter type and own role per obstacle at its first collision risk (see the module docstring)."""
     out: dict[str, dict[str, Any]] = {}
     for o in scenario.obstacles:
-        p_b = df[[obstacle_column(o.name, "x"), obstacle_column(o.name, "y")]].to_numpy()
-        course = df[obstacle_column(o.name, "course")].to_numpy()
-        v_b = course_velocity(df[obstacle_column(o.name, "speed")].to_numpy(), course)
-        t_cpa, d_cpa = cpa(eta[:, :2], v_own, p_b, v_b)
-        risk = collision_risk(t_cpa, d_cpa, ev.t_max, ev.d_min)
-        k = int(np.argmax(risk)) if risk.any() else 0
-        code = int(classify(eta[k, :2], float(eta[k, 2]), v_own[k], p_b[k : k + 1], course[k : k + 1], v_b[k : k + 1])[0])
-        out[o.name] = {"type": Encounter(code).label, "role": role_of(code).value, "at": float(df["t"].iloc[k])}
+        g = encounter_geometry(scenario, df, o.name)
+        out[o.name] = {"type": g.kind, "role": g.role, "at": float(g.t[g.k0])}
     return out
 
 
@@ -258,7 +299,7 @@ def baseline_trajectory(scenario: Scenario, registry: Any) -> pd.DataFrame:
     from .engine import simulate
 
     base = baseline_scenario(scenario, registry)
-    key = config_hash(base.with_changes({"name": "baseline", "description": ""}, registry=registry))
+    key = config_hash(base, exclude={"name", "description"})
     if key not in _BASELINES:
         if len(_BASELINES) > 256:
             _BASELINES.clear()

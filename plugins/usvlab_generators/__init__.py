@@ -22,6 +22,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 Range = tuple[float, float]
 EncounterType = Literal["head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on"]
+#: Runs of a generated suite end at the goal, and a passed last waypoint counts as reached (a
+#: rule-8 detour often rejoins the route beyond its acceptance circle).
+SUITE_OVERRIDES = ("engine.stop_at_goal=true", "components.guidance.params.switch_on_passing=true")
 ENCOUNTER_TYPES: tuple[EncounterType, ...] = ("head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on")
 
 
@@ -43,8 +46,7 @@ class RandomEncounters(ScenarioGenerator):
         name: str = Field("random_encounters", description="prefix of the scenario names")
         base: str = Field("paper/head_on", description="template name or scenario file the samples start from")
         overrides: list[str] = Field(
-            default_factory=lambda: ["engine.stop_at_goal=true", "components.guidance.params.switch_on_passing=true"],
-            description="dotted=value overrides applied to the base",
+            default_factory=lambda: list(SUITE_OVERRIDES), description="dotted=value overrides applied to the base"
         )
         obstacles: dict[str, Any] = Field(
             default_factory=dict, description="obstacle distribution (fields of usvlab.montecarlo.ObstacleDistribution)"
@@ -121,8 +123,7 @@ class ColregEncounters(ScenarioGenerator):
         name: str = Field("colreg", description="prefix of the scenario names")
         base: str = Field("canonical/head_on", description="template or file giving the own ship and components")
         overrides: list[str] = Field(
-            default_factory=lambda: ["engine.stop_at_goal=true", "components.guidance.params.switch_on_passing=true"],
-            description="dotted=value overrides applied to the base",
+            default_factory=lambda: list(SUITE_OVERRIDES), description="dotted=value overrides applied to the base"
         )
         types: list[EncounterType] = Field(
             default_factory=lambda: list(ENCOUNTER_TYPES), min_length=1, description="encounter types drawn from, uniformly"

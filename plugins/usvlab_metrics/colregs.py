@@ -53,13 +53,16 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from pydantic import Field
 
 from usvlab import ComponentParams
 from usvlab.extensions import Metric, MetricValue, RunRecord
+
+if TYPE_CHECKING:  # pragma: no cover
+    from usvlab.metrics import EncounterGeometry
 
 #: Relative bearings from this to 360 minus this are abaft the beam (usvlab's classification).
 STERN_SECTOR_DEG = 112.5
@@ -75,30 +78,6 @@ def _ramp(x: float, zero_at: float, one_at: float) -> float:
 
 def _wrap_deg(a: np.ndarray) -> np.ndarray:
     return (a + 180.0) % 360.0 - 180.0
-
-
-class _Geometry:
-    """The own ship and obstacle ``name`` over a run: CPA per step, risk by eq. (5), encounter at first risk."""
-
-    def __init__(self, run: RunRecord, name: str) -> None:
-        from usvlab.colregs import Encounter, classify, role_of
-        from usvlab.cpa import collision_risk, cpa
-        from usvlab.engine import obstacle_column
-        from usvlab.kinematics import course_velocity, ned_velocity
-
-        df, ev = run.trajectory, run.scenario.evaluation
-        self.t = df["t"].to_numpy()
-        self.eta = eta = df[["x", "y", "psi"]].to_numpy()
-        self.v_a = v_a = ned_velocity(eta, df[["u", "v", "r"]].to_numpy())
-        self.p_b = p_b = df[[obstacle_column(name, "x"), obstacle_column(name, "y")]].to_numpy()
-        self.chi_b = chi_b = df[obstacle_column(name, "course")].to_numpy()
-        v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), chi_b)
-        self.dist = df[obstacle_column(name, "distance")].to_numpy()
-        self.tcpa, self.dcpa = cpa(eta[:, :2], v_a, p_b, v_b)
-        self.risk = np.asarray(collision_risk(self.tcpa, self.dcpa, ev.t_max, ev.d_min))
-        self.k0 = k0 = int(np.argmax(self.risk)) if self.risk.any() else 0
-        code = int(classify(eta[k0, :2], float(eta[k0, 2]), v_a[k0], p_b[k0 : k0 + 1], chi_b[k0 : k0 + 1], v_b[k0 : k0 + 1])[0])
-        self.kind, self.role = Encounter(code).label, role_of(code).value
 
 
 class ColregCompliance(Metric):
@@ -131,16 +110,16 @@ class ColregCompliance(Metric):
     params: Params
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
-        names = [o.name for o in run.scenario.obstacles]
-        pre = {n: self.risk_and_role(run, n) for n in names}
-        n_steps = len(run.trajectory)
+        from usvlab.metrics import encounter_geometry
+
+        geo = {o.name: encounter_geometry(run.scenario, run.trajectory, o.name) for o in run.scenario.obstacles}
         per = {}
-        for n in names:
-            duty = np.zeros(n_steps, dtype=bool)  # a give-way duty towards another vessel at risk
-            for m, (risk, role) in pre.items():
-                if m != n and role in ("give_way", "overtaking"):
-                    duty |= risk
-            per[n] = self.evaluate(run, n, duty)
+        for n, g in geo.items():
+            duty = np.zeros(len(run.trajectory), dtype=bool)  # a give-way duty towards another vessel at risk
+            for m, other in geo.items():
+                if m != n and other.role in ("give_way", "overtaking"):
+                    duty |= other.risk
+            per[n] = self.evaluate(run, n, duty, g)
         risky = {n: e for n, e in per.items() if e["risk"]}
         out: dict[str, MetricValue] = {
             "encounter": "+".join(sorted(e["type"] for e in risky.values())) or "none",
@@ -156,22 +135,22 @@ class ColregCompliance(Metric):
         out["colregs"] = json.loads(json.dumps(per))  # plain JSON types
         return out
 
-    def risk_and_role(self, run: RunRecord, name: str) -> tuple[np.ndarray, str]:
-        """Per step, the collision risk with obstacle ``name``; and the own role at its first risk."""
-        g = _Geometry(run, name)
-        return g.risk, g.role
-
-    def evaluate(self, run: RunRecord, name: str, duty_elsewhere: np.ndarray | None = None) -> dict[str, Any]:
+    def evaluate(
+        self, run: RunRecord, name: str, duty_elsewhere: np.ndarray | None = None, geometry: EncounterGeometry | None = None
+    ) -> dict[str, Any]:
         """The evaluation of one obstacle (see the module docstring).
 
         ``duty_elsewhere`` marks the steps at which the own ship has a give-way duty towards
         another vessel at risk: a stand-on role's hold ends there (rule 2(b): it cannot keep
-        course and speed and give way at once).
+        course and speed and give way at once).  ``geometry`` is the obstacle's
+        :class:`usvlab.metrics.EncounterGeometry` if the caller has it already.
         """
+        from usvlab.metrics import encounter_geometry
+
         p = self.params
-        g = _Geometry(run, name)
+        g = geometry if geometry is not None else encounter_geometry(run.scenario, run.trajectory, name)
         ev = run.scenario.evaluation
-        t, eta, v_a, p_b, chi_b, dist = g.t, g.eta, g.v_a, g.p_b, g.chi_b, g.dist
+        t, eta, v_a, p_b, chi_b, dist = g.t, g.eta, g.v_own, g.p_b, g.course_b, g.distance
         tcpa, dcpa, risk, k0, kind, role = g.tcpa, g.dcpa, g.risk, g.k0, g.kind, g.role
         entry: dict[str, Any] = {"type": kind, "role": role, "risk": bool(risk.any()), "at": float(t[k0])}
         if not risk.any():
