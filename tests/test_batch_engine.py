@@ -24,9 +24,10 @@ from usvlab.store import ResultStore, load_results
 VOLATILE = ["wall_time"]
 
 
-def small_suite(registry, out: Path, count: int = 4, seed: int = 1) -> Path:
+def small_suite(registry, out: Path, count: int = 4, seed: int = 1, route_length: float = 300.0) -> Path:
     """A generated suite of short encounters (a 300 m route, TCPA 20-30 s)."""
-    api.generate("colreg", out, count=count, seed=seed, params={"route_length": 300, "tcpa": [20, 30]}, registry=registry)
+    params = {"route_length": route_length, "tcpa": [20, 30]}
+    api.generate("colreg", out, count=count, seed=seed, params=params, registry=registry)
     return out
 
 
@@ -165,7 +166,10 @@ def _wait_for_rows(store: Path, proc: subprocess.Popen, at_least: int, timeout: 
 @pytest.mark.parametrize("sig", ["SIGKILL", "SIGINT"])
 def test_resume_after_an_interrupted_batch_loses_and_duplicates_nothing(usvlab_cmd, tmp_path, sig):
     reg = make_registry()
-    suite = small_suite(reg, tmp_path / "suite", count=40, seed=7)
+    # runs long enough (a 1.5 km route, about 0.7 s each) that the batch is surely mid-way when
+    # the first rows are written (2 s after it starts), whatever the machine's speed
+    total = 24
+    suite = small_suite(reg, tmp_path / "suite", count=total, seed=7, route_length=1500.0)
     store = tmp_path / "st"
     cmd = [
         *usvlab_cmd,
@@ -189,14 +193,14 @@ def test_resume_after_an_interrupted_batch_loses_and_duplicates_nothing(usvlab_c
     else:
         assert proc.returncode == -signal.SIGKILL
     kept = pd.read_parquet(store / "results.parquet")
-    assert seen <= len(kept) < 40 and kept["config_hash"].is_unique
+    assert seen <= len(kept) < total and kept["config_hash"].is_unique
     if sig == "SIGINT":  # a clean stop leaves no temporary file behind
         assert not [p for p in store.rglob("*") if ".tmp" in p.name]
     resumed = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
     assert f"{len(kept)} already in the store" in resumed.stdout
     full = pd.read_parquet(store / "results.parquet")
-    assert len(full) == 40 and full["config_hash"].is_unique and (full["status"] == "ok").all()
+    assert len(full) == total and full["config_hash"].is_unique and (full["status"] == "ok").all()
     # the rows kept from before the interruption are those a fresh batch gives
     fresh = tmp_path / "fresh"
     api.batch([suite], fresh, policies=("pvo",), registry=reg, metrics=["core", "colregs"], workers=2)
