@@ -109,21 +109,52 @@ class ScenarioGenerator(Component):
         """``count`` scenarios drawn from ``seed``."""
 
 
+@dataclass(frozen=True)
+class TaskFailed:
+    """What an executor yields instead of a task's result when the task could not finish.
+
+    ``fn`` itself never raises, so this stands for what happens around it: the worker process
+    died (a segmentation fault, ``os._exit``, the out-of-memory killer), or the task ran longer
+    than the run timeout and its worker was replaced.
+
+    Attributes
+    ----------
+    reason
+        One line for the run's row, e.g. ``"worker died: signal 11 (SIGSEGV)"`` or ``"exceeded
+        the run timeout of 600 s; its worker was replaced"``.
+    """
+
+    reason: str
+
+
 class Executor(Component):
     """An executor plugin: where a batch's runs are computed.
 
     :meth:`map_unordered` calls ``fn(task)`` for every task, somewhere (a process pool, a
     cluster), and yields ``(index, result)`` as each finishes.  ``fn`` and the tasks are
-    picklable; ``fn`` never raises (the engine turns a failing run into a result).  When the
-    caller stops iterating (Ctrl-C, an error) the generator is closed: the executor must then
-    cancel what has not started and stop its workers before returning.
+    picklable; ``fn`` never raises (the engine turns a failing run into a result).
+
+    An executor survives its workers: a task whose worker dies, or that runs longer than
+    ``timeout`` seconds, is yielded as ``(index, TaskFailed(reason))``, its worker is replaced,
+    and the other tasks go on.  When the caller stops iterating (Ctrl-C, an error) the
+    generator is closed: the executor must then cancel what has not started and stop its
+    workers before returning.
     """
 
     family: ClassVar[str] = "executor"
 
     @abstractmethod
-    def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Generator[tuple[int, R], None, None]:
-        """Yield ``(index into tasks, fn(task))`` in the order the runs finish."""
+    def map_unordered(
+        self, fn: Callable[[T], R], tasks: Sequence[T], *, timeout: float | None = None
+    ) -> Generator[tuple[int, R | TaskFailed], None, None]:
+        """Yield ``(index into tasks, fn(task) or TaskFailed)`` in the order the runs finish.
+
+        Parameters
+        ----------
+        timeout
+            Wall-clock seconds one task may take (``None``: no limit).  A task over it is
+            failed with :class:`TaskFailed` and its worker replaced.
+        """
 
     def describe(self) -> str:
         """One line for logs and the results table (e.g. ``local, 2 workers``)."""
