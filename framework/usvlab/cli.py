@@ -24,7 +24,7 @@ app = typer.Typer(
 )
 
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
-WorkersOpt = Annotated[int, typer.Option("--workers", "--jobs", help="parallel runs (0: one process per core)")]
+WorkersOpt = Annotated[int, typer.Option("--workers", "--jobs", min=0, help="parallel runs (0: one process per core)")]
 PoliciesOpt = Annotated[str, typer.Option(help="comma-separated avoidance policies")]
 FiguresOpt = Annotated[bool, typer.Option(help="write the PNG figures")]
 

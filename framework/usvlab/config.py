@@ -15,7 +15,9 @@ import copy
 import difflib
 import itertools
 import math
+import os
 import re
+import stat
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -35,8 +37,15 @@ Point = tuple[float, float]
 
 #: Largest number of steps a scenario may ask for (``duration / dt``): 2 million, 55 h at 0.1 s.
 MAX_STEPS = 2_000_000
-#: Largest number of YAML nodes a file may expand to through its aliases.
+#: Largest number of nodes (mappings, lists, keys and values) a YAML or TOML file may hold, a
+#: YAML alias counted at every use: 100,000 (a route of about 33,000 waypoints).
 MAX_YAML_NODES = 100_000
+#: Largest size of a YAML or TOML file (bytes): 16 MiB; at most one byte more is ever read.
+MAX_FILE_BYTES = 16 * 1024 * 1024
+#: Deepest nesting of lists and mappings (a scenario needs about 8): 64 levels.
+MAX_DEPTH = 64
+#: Largest seed: ``2**63 - 1``, so that every seed fits the results table's int64 (``0 <= seed <= MAX_SEED``).
+MAX_SEED = 2**63 - 1
 #: Longest folder name a scenario name may become.
 MAX_NAME_LENGTH = 100
 
@@ -263,7 +272,7 @@ class Scenario(_Model):
     description: str = Field("", description="free text")
     duration: float = Field(gt=0.0, description="simulated time, s")
     dt: float = Field(0.1, gt=0.0, description="sampling period T, s")
-    seed: int = Field(0, ge=0, description="seed of the random generator handed to the components")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the random generator handed to the components, 0 to 2**63 - 1")
     own_ship: OwnShipSpec
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     components: ComponentsSpec = Field(default_factory=ComponentsSpec)
@@ -413,25 +422,111 @@ def validation_problems(exc: ValidationError, model: type[BaseModel], prefix: Se
 
 
 # --------------------------------------------------------------------------- loading
-def read_config_file(path: str | Path) -> dict[str, Any]:
-    """Parse a YAML (``.yaml``/``.yml``) or TOML (``.toml``) file into a mapping."""
+class LimitError(yaml.YAMLError):
+    """A document exceeds one of the input limits (:data:`MAX_YAML_NODES`, :data:`MAX_DEPTH`).
+
+    Attributes
+    ----------
+    problem
+        What was exceeded, with the limit.
+    problem_mark
+        Where in a YAML text it was noticed (``None`` if nowhere in particular).
+    """
+
+    def __init__(self, problem: str, problem_mark: yaml.Mark | None = None) -> None:
+        self.problem, self.problem_mark = problem, problem_mark
+        where = f" at line {problem_mark.line + 1}, column {problem_mark.column + 1}" if problem_mark is not None else ""
+        super().__init__(problem + where)
+
+
+def _kind_of_file(mode: int) -> str | None:
+    """What a file that cannot be read as a configuration is (``None``: a regular file or a pipe, readable)."""
+    if stat.S_ISREG(mode) or stat.S_ISFIFO(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _size_text(n: int) -> str:
+    return f"{n // 2**20} MiB" if n % 2**20 == 0 else f"{n} bytes"
+
+
+def read_text_bounded(path: str | Path, limit: int | None = None) -> str:
+    """The UTF-8 text of a configuration file, reading at most ``limit + 1`` bytes.
+
+    Regular files and pipes (a FIFO, ``/dev/stdin`` of a pipeline) are read, both bounded (the
+    size the file system reports is not trusted: pipes and devices report 0); folders, devices
+    and sockets are refused.  Line ends are read as in text mode (``\\r\\n`` and ``\\r``
+    become ``\\n``).
+
+    Parameters
+    ----------
+    path
+        The file.
+    limit
+        Largest size in bytes; default :data:`MAX_FILE_BYTES`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: not found, unreadable, not a file, larger than ``limit``, or not UTF-8.
+    """
     path = Path(path)
+    limit = MAX_FILE_BYTES if limit is None else limit
+    source = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(str(path), [("", f"not a UTF-8 text file (byte {exc.start}: {exc.reason})")]) from None
+        what = _kind_of_file(path.stat().st_mode)
+        if what is None:
+            with path.open("rb") as f:
+                what = _kind_of_file(os.fstat(f.fileno()).st_mode)  # replaced since the stat above
+                raw = f.read(limit + 1) if what is None else b""
     except FileNotFoundError:
-        raise ConfigError(str(path), [("", "file not found")]) from None
+        raise ConfigError(source, [("", "file not found")]) from None
     except OSError as exc:
-        raise ConfigError(str(path), [("", f"cannot read file: {exc.strerror}")]) from None
+        raise ConfigError(source, [("", f"cannot read file: {exc.strerror or exc}")]) from None
+    if what is not None:
+        raise ConfigError(source, [("", f"{what}, not a file that can be read as a YAML or TOML configuration")])
+    if len(raw) > limit:
+        raise ConfigError(
+            source, [("", f"file larger than the limit of {_size_text(limit)} for a configuration (MAX_FILE_BYTES)")]
+        )
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(source, [("", f"not a UTF-8 text file (byte {exc.start}: {exc.reason})")]) from None
+    return text.replace("\r\n", "\n").replace("\r", "\n") if "\r" in text else text
+
+
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """Parse a YAML (``.yaml``/``.yml``) or TOML (``.toml``) file into a mapping.
+
+    The input is bounded: at most :data:`MAX_FILE_BYTES` bytes (:func:`read_text_bounded`),
+    :data:`MAX_YAML_NODES` nodes and :data:`MAX_DEPTH` levels of nesting, whatever the format.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the problem (where, for syntax errors), or the limit exceeded.
+    """
+    path = Path(path)
+    text = read_text_bounded(path)
     if path.suffix.lower() == ".toml":
         try:
-            data = tomllib.loads(text)
+            data = load_toml(text)
+        except LimitError as exc:
+            raise ConfigError(str(path), [("", str(exc))]) from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(str(path), [("", f"malformed TOML: {exc}")]) from None
     else:
         try:
             data = load_yaml(text)
+        except LimitError as exc:
+            raise ConfigError(str(path), [("", str(exc))]) from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -444,8 +539,45 @@ def read_config_file(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def _too_many_nodes(n: int | str) -> str:
+    return f"too many nodes: the document holds {n} mappings, lists, keys and values (limit {MAX_YAML_NODES})"
+
+
+def _too_deep(n: int | str) -> str:
+    return f"nested too deeply: {n} levels of lists and mappings (limit {MAX_DEPTH})"
+
+
 class _StrictLoader(yaml.SafeLoader):
-    """Safe YAML that refuses duplicate keys (naming the key and both lines)."""
+    """Safe YAML that refuses duplicate keys (naming the key and both lines) and bounds the document.
+
+    While composing, the nodes written in the text are counted and the nesting is tracked, so
+    a document of more than :data:`MAX_YAML_NODES` nodes or :data:`MAX_DEPTH` levels stops
+    there (bounded time and memory, no recursion past the limit); aliases are accounted for
+    afterwards on the composed tree (:func:`_expanded_bounds`).
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._nodes = 0
+        self._depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            return super().compose_node(parent, index)
+        event = self.peek_event()
+        self._nodes += 1
+        if self._nodes > MAX_YAML_NODES:
+            raise LimitError(_too_many_nodes(f"more than {MAX_YAML_NODES}"), event.start_mark)
+        nests = isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent))
+        if nests:
+            self._depth += 1
+            if self._depth > MAX_DEPTH:
+                raise LimitError(_too_deep(f"more than {MAX_DEPTH}"), event.start_mark)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            if nests:
+                self._depth -= 1
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
@@ -463,30 +595,57 @@ class _StrictLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
-def _expanded_size(node: yaml.Node, memo: dict[int, int], active: set[int]) -> int:
-    """Nodes ``node`` expands to, aliases counted at every use (shared nodes are computed once)."""
-    key = id(node)
-    if key in memo:
-        return memo[key]
-    if key in active:
-        raise yaml.YAMLError("a recursive alias (a node that contains itself)")
-    active.add(key)
+def _node_children(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.MappingNode):
-        size = 1 + sum(_expanded_size(k, memo, active) + _expanded_size(v, memo, active) for k, v in node.value)
-    elif isinstance(node, yaml.SequenceNode):
-        size = 1 + sum(_expanded_size(v, memo, active) for v in node.value)
-    else:
-        size = 1
-    active.discard(key)
-    memo[key] = size
-    return size
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
 
 
-def load_yaml(text: str) -> Any:
-    """Parse YAML safely: no tags that build Python objects, no duplicate keys, a bounded alias expansion.
+def _expanded_bounds(root: yaml.Node) -> tuple[int, int]:
+    """``(nodes, depth)`` that ``root`` expands to, every alias counted at each use.
+
+    Iterative (an explicit stack, no recursion) and linear in the composed nodes: a node
+    shared through aliases is measured once.  Depth counts lists and mappings (a scalar is 0).
 
     Raises
     ------
+    yaml.YAMLError
+        If a node contains itself (a recursive alias).
+    """
+    memo: dict[int, tuple[int, int]] = {}
+    active: set[int] = set()  # on the path from the root: met again below itself means a cycle
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, finished = stack.pop()
+        key = id(node)
+        if finished:
+            kids = _node_children(node)
+            size = 1 + sum(memo[id(k)][0] for k in kids)
+            nested = isinstance(node, yaml.CollectionNode)
+            depth = 1 + max((memo[id(k)][1] for k in kids), default=0) if nested else 0
+            memo[key] = (size, depth)
+            active.discard(key)
+        elif key not in memo:
+            if key in active:
+                raise yaml.YAMLError("a recursive alias (a node that contains itself)")
+            active.add(key)
+            stack.append((node, True))
+            stack.extend((k, False) for k in _node_children(node) if id(k) not in memo)
+    return memo[id(root)]
+
+
+def load_yaml(text: str) -> Any:
+    """Parse YAML safely: no tags that build Python objects, no duplicate keys, bounded size.
+
+    At most :data:`MAX_YAML_NODES` nodes and :data:`MAX_DEPTH` levels of nesting, both as
+    written and as the aliases expand.
+
+    Raises
+    ------
+    LimitError
+        A limit is exceeded; the message says which, and whether through aliases.
     yaml.YAMLError
         With a message naming the problem (and where, for syntax errors and duplicate keys).
     """
@@ -495,12 +654,84 @@ def load_yaml(text: str) -> Any:
         node = loader.get_single_node()
         if node is None:
             return None
-        size = _expanded_size(node, {}, set())
+        size, depth = _expanded_bounds(node)
         if size > MAX_YAML_NODES:
-            raise yaml.YAMLError(f"the document expands to {size} nodes through its aliases (limit {MAX_YAML_NODES})")
+            raise LimitError(f"the document expands to {size} nodes through its aliases (limit {MAX_YAML_NODES})")
+        if depth > MAX_DEPTH:
+            raise LimitError(f"the document nests {depth} levels deep through its aliases (limit {MAX_DEPTH})")
         return loader.construct_document(node)
     finally:
         loader.dispose()
+
+
+#: Strings, comments and brackets of a TOML text (strings and comments are matched to be skipped).
+_TOML_TOKENS = re.compile(
+    r'"""(?:[^"\\]|\\.|"(?!""))*"""|\'\'\'.*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*|[\[\]{}]', re.DOTALL
+)
+
+
+def _toml_bracket_depth(text: str) -> None:
+    """Refuse a TOML text whose arrays and inline tables nest deeper than :data:`MAX_DEPTH`.
+
+    A cheap scan before parsing (``tomllib`` recurses once per level); brackets inside strings
+    and comments are skipped.  A text with fewer opening brackets than the limit is not scanned.
+    """
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return
+    depth = 0
+    for m in _TOML_TOKENS.finditer(text):
+        c = m.group()
+        if c in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                line = text.count("\n", 0, m.start()) + 1
+                raise LimitError(f"{_too_deep(f'more than {MAX_DEPTH}')} at line {line}")
+        elif c in "]}":
+            depth = max(0, depth - 1)
+
+
+def data_bounds(data: Any) -> tuple[int, int]:
+    """``(nodes, depth)`` of parsed data: every mapping, list, key and value is a node; depth counts
+    mappings and lists.  Iterative (no recursion); stops counting once past both limits."""
+    nodes, deepest = 0, 0
+    stack: list[tuple[Any, int]] = [(data, 0)]
+    while stack:
+        value, level = stack.pop()
+        nodes += 1
+        if isinstance(value, dict):
+            nodes += len(value)  # the keys
+            stack.extend((v, level + 1) for v in value.values())
+        elif isinstance(value, (list, tuple)):
+            stack.extend((v, level + 1) for v in value)
+        else:
+            continue
+        deepest = max(deepest, level + 1)
+        if deepest > MAX_DEPTH or nodes > MAX_YAML_NODES:
+            break
+    return nodes, deepest
+
+
+def load_toml(text: str) -> dict[str, Any]:
+    """Parse TOML with the limits of :func:`load_yaml`: :data:`MAX_YAML_NODES` nodes, :data:`MAX_DEPTH` levels.
+
+    Raises
+    ------
+    LimitError
+        A limit is exceeded (nesting by brackets or by dotted keys, or too many nodes).
+    tomllib.TOMLDecodeError
+        Malformed TOML.
+    """
+    _toml_bracket_depth(text)
+    try:
+        data = tomllib.loads(text)
+    except RecursionError:  # nesting the scan did not see
+        raise LimitError(_too_deep(f"more than {MAX_DEPTH}")) from None
+    nodes, depth = data_bounds(data)
+    if depth > MAX_DEPTH:
+        raise LimitError(_too_deep(f"more than {MAX_DEPTH}"))
+    if nodes > MAX_YAML_NODES:
+        raise LimitError(_too_many_nodes(f"more than {MAX_YAML_NODES}"))
+    return data
 
 
 def apply_overrides(data: dict[str, Any], overrides: Sequence[str], source: str = "--set") -> dict[str, Any]:
