@@ -68,7 +68,7 @@ class ReversedExecutor(Executor):
 
     kind = "reversed"
 
-    def map_unordered(self, fn, tasks):
+    def map_unordered(self, fn, tasks, *, timeout=None):
         for i in reversed(range(len(tasks))):
             yield i, fn(tasks[i])
 
