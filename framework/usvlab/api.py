@@ -143,8 +143,25 @@ def compose(
     overrides: Sequence[str] = (),
     kinds: Mapping[str, str | None] | None = None,
     registry: Registry | None = None,
+    force: bool = False,
 ) -> Scenario:
-    """Mix components into a complete scenario and write it (every default spelled out) to ``output``."""
+    """Mix components into a complete scenario and write it (every default spelled out) to ``output``.
+
+    ``output`` is written atomically; an existing file is replaced only with ``force``.  A
+    symbolic link is written through (the file it points to is replaced, the link stays).
+
+    Raises
+    ------
+    UsvlabError
+        If ``output`` exists and ``force`` is false, or is not a regular file (a folder, a
+        device, a FIFO, a socket).
+    """
+    from .storage import file_target
+
+    final, exists = file_target(output)
+    if exists and not force:
+        via = f" (the link {output} points to it)" if final != Path(output) else ""
+        raise UsvlabError(f"{final} exists{via}: pass --force to replace it, or choose another --output")
     sc = load(base, [*([f"name={name}"] if name else []), *overrides], kinds=kinds, registry=registry)
     dump_scenario(sc, output)
     return sc
@@ -476,23 +493,33 @@ def generate(
     seed: int = 0,
     params: Mapping[str, Any] | None = None,
     registry: Registry | None = None,
-) -> list[Path]:
+    overwrite: bool = False,
+) -> Sequence[Path]:
     """Write ``count`` scenarios of generator ``kind`` drawn from ``seed`` to ``out_dir`` (one YAML each).
 
-    The folder is replaced whole, so it holds exactly this suite; the files are the same on any
-    machine for the same arguments.
+    The scenarios are drawn and written one at a time (at most
+    :data:`usvlab.suite.MAX_SCENARIOS`).  The folder is replaced whole, so it holds exactly this
+    suite; the files are the same on any machine for the same arguments.  Each file's first
+    line is :data:`usvlab.suite.GENERATED_MARK`'s: an existing ``out_dir`` must be empty or a
+    suite written so, unless ``overwrite`` (then whatever it holds is deleted).
+
+    Returns
+    -------
+    Sequence[Path]
+        The files written, in the generator's order.
+
+    Raises
+    ------
+    UsvlabError
+        If ``count`` is out of range, ``out_dir`` holds other files (without ``overwrite``), or
+        the generator returns a scenario whose name cannot be a file name or is used twice.
     """
-    from .suite import generated
+    from .suite import write_suite
 
     registry = _registry(registry)
-    scenarios = generated(kind, count, seed, dict(params or {}), registry)
-    out = Path(out_dir)
-    paths = []
-    with replaced_folder(out) as tmp:
-        for sc in scenarios:
-            dump_scenario(sc, tmp / f"{sc.name}.yaml")
-            paths.append(out / f"{sc.name}.yaml")
-    return paths
+    return write_suite(
+        kind, Path(out_dir), count=count, seed=seed, params=dict(params or {}), registry=registry, overwrite=overwrite
+    )
 
 
 def recompute_metrics(

@@ -159,17 +159,22 @@ def compose(
     from_: Annotated[Optional[Path], typer.Option("--from", help="start from this scenario file")] = None,
     template: Annotated[Optional[str], typer.Option(help="start from a bundled template (see 'usvlab templates')")] = None,
     name: Annotated[Optional[str], typer.Option(help="scenario name")] = None,
+    force: Annotated[bool, typer.Option("--force", help="replace the --output file if it exists")] = False,
     set_: SetOpt = None,
     kinds: Optional[dict[str, Optional[str]]] = None,
 ) -> None:
-    """Mix components into a complete scenario and write it with every default spelled out."""
+    """Mix components into a complete scenario and write it with every default spelled out.
+
+    The file is written atomically and only over a regular file (an existing one with --force); a
+    symbolic link is written through.
+    """
     from . import api
     from .templates import template_path
 
     if from_ is not None and template is not None:
         raise UsvlabError("give either --from or --template, not both")
     base = from_ if from_ is not None else template_path(template or "paper/head_on")
-    sc = api.compose(base, output, name=name, overrides=set_ or [], kinds=kinds)
+    sc = api.compose(base, output, name=name, overrides=set_ or [], kinds=kinds, force=force)
     typer.echo(f"wrote {output}: {sc.name!r} with {_components_line(sc)}")
 
 
@@ -514,15 +519,31 @@ def batch_cmd(
 @handle_errors
 def generate(
     kind: Annotated[str, typer.Argument(help="generator plugin (colreg, random_encounters, or a plugin's)")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="folder to write the suite into (replaced whole)")],
-    count: Annotated[int, typer.Option(min=1, help="number of scenarios")] = 10,
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            "-o",
+            help="folder to write the suite into, replaced whole: it must be new, empty or a suite usvlab generate wrote "
+            "(every file starting with '# written by usvlab generate'), else give --overwrite",
+        ),
+    ],
+    count: Annotated[int, typer.Option(min=1, help="number of scenarios (at most 1,000,000: usvlab.suite.MAX_SCENARIOS)")] = 10,
     seed: Annotated[int, typer.Option(min=0, help="seed: the same seed gives the same files")] = 0,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="replace --out even if it holds files usvlab generate did not write")
+    ] = False,
     set_: SetOpt = None,
 ) -> None:
-    """Write a suite of scenario files drawn by a generator plugin."""
+    """Write a suite of scenario files drawn by a generator plugin, each as it is drawn.
+
+    The files go into a fresh folder that replaces --out whole once all are written. Each starts
+    with a '# written by usvlab generate' line: a folder of such files is replaced without asking,
+    any other non-empty folder only with --overwrite.
+    """
     from . import api
 
-    paths = api.generate(kind, out, count=count, seed=seed, params=_parse_sets(set_))
+    paths = api.generate(kind, out, count=count, seed=seed, params=_parse_sets(set_), overwrite=overwrite)
     typer.echo(f"wrote {len(paths)} scenario(s) to {out}")
 
 

@@ -99,7 +99,12 @@ class ScenarioGenerator(Component):
 
     ``generate(count, seed)`` must return the same scenarios for the same arguments and
     parameters on any machine (draw from ``numpy.random.default_rng([seed, index])``), with
-    names that are unique within the suite.
+    names that are unique within the suite (each name becomes a file and a folder name).
+
+    usvlab reads a suite through :meth:`iter_scenarios`, one scenario at a time; by default it
+    yields from ``generate``.  A generator of large suites overrides ``iter_scenarios`` to draw
+    and yield the scenarios one by one (and returns ``list(self.iter_scenarios(...))`` from
+    ``generate``), so that ``usvlab generate --count 1000000`` writes each file as it is drawn.
     """
 
     family: ClassVar[str] = "generator"
@@ -107,6 +112,25 @@ class ScenarioGenerator(Component):
     @abstractmethod
     def generate(self, count: int, seed: int, registry: Registry) -> list[Scenario]:
         """``count`` scenarios drawn from ``seed``."""
+
+    def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
+        """The scenarios of :meth:`generate`, one at a time (the same ones, in the same order).
+
+        Parameters
+        ----------
+        count
+            Number of scenarios.
+        seed
+            Seed of the suite.
+        registry
+            The registry to resolve the scenarios' components with.
+
+        Yields
+        ------
+        Scenario
+            Scenario ``0``, ``1``, ..., ``count - 1``.
+        """
+        yield from self.generate(count, seed, registry)
 
 
 @dataclass(frozen=True)

@@ -14,13 +14,20 @@ A suite manifest is a YAML (or TOML) file validated by :class:`SuiteManifest`::
 Paths are relative to the manifest.  :func:`expand` turns command-line arguments (folders,
 manifests, scenario files) into ``(suite name, scenario)`` pairs; a name used twice in one batch
 is refused, since rows and run folders are named after it.
+
+A generator's scenarios are drawn one at a time (:func:`generated`); :func:`write_suite` (``usvlab
+generate``) writes each as it is drawn, into a folder it then swaps in whole.  It replaces only a
+folder it wrote itself (every file starting with :data:`GENERATED_MARK`) or an empty one, unless
+told to overwrite.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+import stat
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -28,8 +35,14 @@ from .config import Scenario, load_scenario, read_config_file, safe_name
 from .errors import ConfigError, UsvlabError
 from .extensions import ScenarioGenerator
 from .registry import Registry
+from .storage import check_name, child_path, replaced_folder, write_new_file
 
 SCENARIO_SUFFIXES = (".yaml", ".yml", ".toml")
+#: Most scenarios one generator invocation may draw (``usvlab generate --count``, a manifest's ``count``).
+MAX_SCENARIOS = 1_000_000
+#: The first line of every file ``usvlab generate`` writes starts with this: a folder whose files
+#: all do is one it wrote, and replaces whole without ``--overwrite``.
+GENERATED_MARK = "# written by usvlab generate"
 
 
 class _Model(BaseModel):
@@ -41,7 +54,7 @@ class SuiteItem(_Model):
 
     path: str | None = Field(None, description="a scenario file, a folder of them, or another manifest (relative to this file)")
     generate: str | None = Field(None, description="a generator's kind")
-    count: int = Field(10, ge=1, description="scenarios to generate")
+    count: int = Field(10, ge=1, le=MAX_SCENARIOS, description="scenarios to generate")
     seed: int | None = Field(None, ge=0, description="the generator's seed (default: the suite's seed plus the item's index)")
     params: dict[str, Any] = Field(default_factory=dict, description="the generator's parameters")
 
@@ -81,20 +94,157 @@ def load_manifest(path: str | Path) -> SuiteManifest:
         raise ConfigError(str(path), validation_problems(exc, SuiteManifest)) from None
 
 
-def generated(kind: str, count: int, seed: int, params: dict[str, Any], registry: Registry) -> list[Scenario]:
-    """The scenarios of generator ``kind`` (unknown kinds suggest close ones; bad params name the field)."""
+def check_count(count: int) -> int:
+    """``count`` if a generator may be asked for that many scenarios (1 to :data:`MAX_SCENARIOS`).
+
+    Raises
+    ------
+    UsvlabError
+        If it is out of that range.
+    """
+    if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_SCENARIOS:
+        raise UsvlabError(f"a generator draws 1 to {MAX_SCENARIOS:,} scenarios at a time, not {count!r}")
+    return count
+
+
+def generated(kind: str, count: int, seed: int, params: dict[str, Any], registry: Registry) -> Iterator[Scenario]:
+    """The scenarios of generator ``kind``, drawn one at a time as the result is iterated.
+
+    The kind, the count and the parameters are checked at once (unknown kinds suggest close
+    ones; bad parameters name the field); each scenario as it comes: it must be a
+    :class:`Scenario` whose name can be a file name (:func:`usvlab.storage.check_name`) and is
+    not the name of an earlier one, and there must be at most ``count`` of them.
+
+    Raises
+    ------
+    UsvlabError
+        If ``count`` is out of range, the kind is unknown or a scenario is refused.
+    ConfigError
+        If the parameters are invalid.
+    """
     from .config import validation_problems
 
+    check_count(count)
     cls = registry.get("generator", kind)
     try:
         gen = registry.build(ScenarioGenerator, kind, cls.Params.model_validate(params))
     except ValidationError as exc:
         raise ConfigError(f"parameters of generator {kind!r}", validation_problems(exc, cls.Params)) from None
-    scenarios = gen.generate(count, seed, registry)
-    names = [s.name for s in scenarios]
-    if len(set(names)) != len(names):
-        raise UsvlabError(f"generator {kind!r} returned scenarios with the same name")
-    return scenarios
+    return _checked(kind, gen.iter_scenarios(count, seed, registry), count)
+
+
+def _checked(kind: str, scenarios: Iterable[Scenario], count: int) -> Iterator[Scenario]:
+    seen: set[str] = set()
+    for n, sc in enumerate(scenarios, 1):
+        if n > count:
+            raise UsvlabError(f"generator {kind!r} returned more than the {count} scenario(s) asked for")
+        if not isinstance(sc, Scenario):
+            raise UsvlabError(f"generator {kind!r} returned a {type(sc).__name__}, not a Scenario")
+        check_name(sc.name, f"generator {kind!r} returned a scenario named")
+        if sc.name in seen:
+            raise UsvlabError(f"generator {kind!r} returned two scenarios named {sc.name!r}: names must be unique in a suite")
+        seen.add(sc.name)
+        yield sc
+
+
+class SuiteFiles(Sequence[Path]):
+    """The files of a written suite, ``folder/<name>.yaml`` in order (paths made as they are read)."""
+
+    def __init__(self, folder: Path, names: list[str]) -> None:
+        self.folder, self.names = folder, names
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @overload
+    def __getitem__(self, index: int) -> Path: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[Path]: ...
+
+    def __getitem__(self, index: int | slice) -> Path | list[Path]:
+        if isinstance(index, slice):
+            return [self.folder / f"{n}.yaml" for n in self.names[index]]
+        return self.folder / f"{self.names[index]}.yaml"
+
+    def __repr__(self) -> str:
+        return f"SuiteFiles({str(self.folder)!r}, {len(self)} files)"
+
+
+def _written_by_generate(entry: os.DirEntry[str]) -> bool:
+    """The folder entry is a regular file (not a link) whose first line is :data:`GENERATED_MARK`'s."""
+    if not entry.name.endswith(".yaml") or not entry.is_file(follow_symlinks=False):
+        return False
+    mark = GENERATED_MARK.encode()
+    try:
+        fd = os.open(entry.path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
+        return False
+    try:
+        return stat.S_ISREG(os.fstat(fd).st_mode) and os.read(fd, len(mark)) == mark
+    finally:
+        os.close(fd)
+
+
+def check_suite_folder(out: Path, *, overwrite: bool = False) -> None:
+    """Refuse to replace ``out`` unless it is missing, empty, a suite ``usvlab generate`` wrote, or ``overwrite``.
+
+    A suite written by ``usvlab generate`` holds only ``*.yaml`` files whose first line starts
+    with :data:`GENERATED_MARK`; any other file or folder in ``out`` would be deleted.
+
+    Raises
+    ------
+    UsvlabError
+        If ``out`` is not a folder, or holds something else and ``overwrite`` is false.
+    """
+    if not os.path.lexists(out):
+        return
+    real = os.path.realpath(out)
+    if not os.path.isdir(real):
+        raise UsvlabError(f"{out} exists and is not a folder: choose another --out")
+    if overwrite:
+        return
+    with os.scandir(real) as entries:
+        for entry in entries:
+            if not _written_by_generate(entry):
+                raise UsvlabError(
+                    f"{out} holds files usvlab generate did not write (e.g. {entry.name!r}); the suite "
+                    "replaces the folder whole, so they would be deleted: pass --overwrite to replace it "
+                    "anyway, or choose another --out"
+                )
+
+
+def suite_file_text(kind: str, seed: int, scenario: Scenario) -> str:
+    """The text of a generated scenario's file: the :data:`GENERATED_MARK` line, then its YAML."""
+    return (
+        f"{GENERATED_MARK} {kind} --seed {seed}: generating again into this folder replaces it whole "
+        "(copy a file elsewhere to edit it)\n" + scenario.to_yaml()
+    )
+
+
+def write_suite(
+    kind: str, out: Path, *, count: int, seed: int, params: dict[str, Any], registry: Registry, overwrite: bool = False
+) -> SuiteFiles:
+    """Draw the scenarios of generator ``kind`` and write each, as it is drawn, to ``out/<name>.yaml``.
+
+    The files go into a fresh folder that replaces ``out`` whole once every one is written (if
+    anything fails, ``out`` is left as it was).  ``out`` must be missing, empty or a suite written
+    by ``usvlab generate`` (see :func:`check_suite_folder`) unless ``overwrite``.  Each file's
+    path is made by :func:`usvlab.storage.child_path`.
+
+    Raises
+    ------
+    UsvlabError
+        See :func:`generated` and :func:`check_suite_folder`.
+    """
+    scenarios = generated(kind, count, seed, params, registry)
+    check_suite_folder(out, overwrite=overwrite)
+    names: list[str] = []
+    with replaced_folder(out, root=out) as tmp:
+        for sc in scenarios:
+            write_new_file(child_path(tmp, f"{sc.name}.yaml"), suite_file_text(kind, seed, sc))
+            names.append(sc.name)
+    return SuiteFiles(out, names)
 
 
 def _folder(path: Path) -> list[Path]:

@@ -7,7 +7,7 @@ any machine, and scenario ``i`` does not depend on how many others are drawn.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -55,12 +55,20 @@ class RandomEncounters(ScenarioGenerator):
     params: Params
 
     def generate(self, count: int, seed: int, registry: Registry) -> list[Scenario]:
-        from usvlab.montecarlo import MonteCarloSpec, make_samples
+        return list(self.iter_scenarios(count, seed, registry))
+
+    def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
+        """The samples of :func:`usvlab.montecarlo.make_samples`, drawn and yielded one at a time."""
+        from usvlab.montecarlo import MonteCarloSpec, sample_obstacles
 
         spec = MonteCarloSpec(
             name=self.params.name, base=self.params.base, runs=count, seed=seed, obstacles=self.params.obstacles
         )
-        return make_samples(spec, _base(self.params.base, list(self.params.overrides), registry), registry)
+        base = _base(self.params.base, list(self.params.overrides), registry)
+        for i in range(count):  # as make_samples, without holding the whole list
+            yield base.with_changes(
+                {"name": f"{spec.name}_{i:04d}", "obstacles": sample_obstacles(spec, base, i), "seed": i}, registry=registry
+            )
 
 
 class TypeRanges(BaseModel):
@@ -202,6 +210,10 @@ class ColregEncounters(ScenarioGenerator):
         return None
 
     def generate(self, count: int, seed: int, registry: Registry) -> list[Scenario]:
+        return list(self.iter_scenarios(count, seed, registry))
+
+    def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
+        """The encounters, drawn and yielded one at a time (scenario ``i`` from ``default_rng([seed, i])``)."""
         from usvlab.errors import ConfigError
 
         p = self.params
@@ -211,7 +223,6 @@ class ColregEncounters(ScenarioGenerator):
         psi_a, speed_a = float(own.heading), float(own.cruise_speed or own.speed)
         end = p_a + p.route_length * np.array([math.cos(psi_a), math.sin(psi_a)])
         duration = math.ceil(1.5 * p.route_length / speed_a / 10.0) * 10.0
-        out = []
         for i in range(count):
             rng = np.random.default_rng([seed, i])
             n = int(rng.integers(p.targets[0], p.targets[1] + 1))
@@ -249,8 +260,7 @@ class ColregEncounters(ScenarioGenerator):
                     "waypoints": [[float(p_a[0]), float(p_a[1])], [float(end[0]), float(end[1])]],
                 },
             }
-            out.append(base.with_changes(data, registry=registry))
-        return out
+            yield base.with_changes(data, registry=registry)
 
 
 @hookimpl
