@@ -4,6 +4,11 @@ Per step ``k`` at ``t = k T``: the traffic is observed, the own ship decides (gu
 avoidance -> controller, :meth:`usvlab.vessel.ClosedLoopVessel.decide`), the step is
 recorded, reactive traffic advances, and the own ship's plant is integrated.  Deterministic
 for a given scenario (all randomness comes from a generator seeded with ``scenario.seed``).
+
+Components see the run's arrays read-only (:mod:`usvlab.vessel`): the traffic model gets the
+own ship's state as read-only views, the policy the obstacles as read-only views of what the
+traffic model returned, and the engine records its own, unchanged, arrays.  A component that
+writes into one stops the run with a :class:`usvlab.SimulationError` naming it.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from .config import Scenario
 from .errors import SimulationError
 from .kinematics import wrap_angle
 from .registry import Registry
-from .vessel import ClosedLoopVessel, Limits, build_vessel, call, vessel_factory
+from .vessel import TRAFFIC_INPUTS, ClosedLoopVessel, Limits, build_vessel, call, vessel_factory
 
 OWN_COLUMNS = ("x", "y", "psi", "u", "v", "r")
 OBSTACLE_FIELDS = ("x", "y", "course", "speed", "distance")
@@ -157,15 +162,20 @@ def traffic_model(scenario: Scenario, registry: Registry, rng: np.random.Generat
 
 
 def _observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
-    obstacles = call("traffic", t, traffic.observe, t)
+    obstacles = call("traffic", t, traffic.observe, t, given=TRAFFIC_INPUTS)
     if not isinstance(obstacles, Obstacles):
         raise SimulationError(
             f"observe() returned {type(obstacles).__name__}, expected usvlab.Obstacles", time=t, component="traffic"
         )
-    if obstacles.position.shape != (n_obstacles, 2) or obstacles.velocity.shape != (n_obstacles, 2):
+    try:
+        shapes = obstacles.position.shape, obstacles.velocity.shape
+    except AttributeError:
         raise SimulationError(
-            f"observe() gave positions {obstacles.position.shape} and velocities {obstacles.velocity.shape}, "
-            f"expected ({n_obstacles}, 2) each",
+            "observe() gave an Obstacles whose position and velocity are not numpy arrays", time=t, component="traffic"
+        ) from None
+    if shapes != ((n_obstacles, 2), (n_obstacles, 2)):
+        raise SimulationError(
+            f"observe() gave positions {shapes[0]} and velocities {shapes[1]}, expected ({n_obstacles}, 2) each",
             time=t,
             component="traffic",
         )
@@ -207,7 +217,7 @@ def simulate(scenario: Scenario, registry: Registry) -> SimulationOutput:
         rec.record(t, vessel, obstacles)
         if k == last or (stop_at_goal and vessel.guidance.finished):
             break
-        call("traffic", t, traffic.advance, t, dt, vessel.eta, vessel.nu)
+        call("traffic", t, traffic.advance, t, dt, vessel.eta, vessel.nu, given=TRAFFIC_INPUTS)  # read-only views
         vessel.advance(t)
     wall = time.perf_counter() - wall0
     return SimulationOutput(scenario, rec.frame(vessel.avoidance.modes), wall, vessel, traffic)
