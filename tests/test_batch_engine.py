@@ -21,7 +21,7 @@ from usvlab.storage import folder_lock
 from usvlab.store import ResultStore, load_results
 
 #: Columns that differ between two runs of the same batch by nature.
-VOLATILE = ["wall_time"]
+VOLATILE = ["wall_time", "invocation"]  # when and in which invocation a run was made
 
 
 def small_suite(registry, out: Path, count: int = 4, seed: int = 1, route_length: float = 300.0) -> Path:
@@ -192,9 +192,11 @@ def test_resume_after_an_interrupted_batch_loses_and_duplicates_nothing(usvlab_c
         assert proc.returncode == 130 and "interrupted" in err
     else:
         assert proc.returncode == -signal.SIGKILL
-    kept = pd.read_parquet(store / "results.parquet")
+    # every run finished before the signal is kept: the compacted table plus the journal
+    kept = load_results(store)
     assert seen <= len(kept) < total and kept["config_hash"].is_unique
-    if sig == "SIGINT":  # a clean stop leaves no temporary file behind
+    if sig == "SIGINT":  # a clean stop compacts the journal and leaves no temporary file behind
+        assert len(pd.read_parquet(store / "results.parquet")) == len(kept)
         assert not [p for p in store.rglob("*") if ".tmp" in p.name]
     resumed = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr
@@ -217,7 +219,7 @@ def test_store_is_readable_while_written_and_replaces_rows_by_key(tmp_path):
     df = load_results(tmp_path).set_index("config_hash").loc[["k1"]]
     assert len(df) == 1 and df["status"].iloc[0] == "ok" and df["per"].iloc[0] == '{"T1": 2.0}'
     assert len(load_results(tmp_path)) == 2
-    assert ResultStore(tmp_path, resume=True).done() == {"k1"}
+    assert ResultStore(tmp_path, resume=True).done() == {"a|pvo|-|k1"}
     with pytest.raises(UsvlabError, match="--resume"):
         ResultStore(tmp_path)
 

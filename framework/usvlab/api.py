@@ -56,17 +56,26 @@ class RunResult:
     trajectory: pd.DataFrame
     metrics: Metrics
 
-    def save(self, out_dir: str | Path, *, figures: bool = True, metrics: Mapping[str, Any] | None = None) -> Path:
+    def save(
+        self,
+        out_dir: str | Path,
+        *,
+        figures: bool = True,
+        metrics: Mapping[str, Any] | None = None,
+        root: str | Path | None = None,
+    ) -> Path:
         """Write ``config.yaml``, ``trajectory.parquet``, figures and ``metrics.json`` to ``out_dir``.
 
         ``metrics`` (the values of the metric plugins) replaces the run's core metrics in
-        ``metrics.json`` when given.
+        ``metrics.json`` when given.  ``root`` is the output folder the user chose (a batch's
+        store): no folder between it and ``out_dir`` may be a symbolic link
+        (:func:`usvlab.storage.replaced_folder`).
 
         The run is written into a fresh folder that then replaces ``out_dir`` whole (no file of
         an earlier run stays beside the new ones); every file is flushed to disk first.
         """
         final = Path(out_dir)
-        with replaced_folder(final) as out:
+        with replaced_folder(final, root=root) as out:
             dump_scenario(self.scenario, out / "config.yaml")
             with atomic_path(out / "trajectory.parquet") as tmp:
                 self.trajectory.to_parquet(tmp, index=False)
@@ -174,12 +183,15 @@ def check_policies(policies: Sequence[str], registry: Registry | None = None) ->
         raise UsvlabError("at least one avoidance policy is needed")
     for p in policies:
         registry.info("avoidance", p)
+    twice = sorted({p for p in policies if list(policies).count(p) > 1})
+    if twice:
+        raise UsvlabError(f"the policy {twice[0]!r} is given twice; a labelled variant needs its own label (LABEL=KIND:{{...}})")
     return list(policies)
 
 
 def compare(
     scenario: Scenario,
-    policies: Sequence[str],
+    policies: str | Sequence[str | Any],
     out_dir: str | Path,
     *,
     registry: Registry | None = None,
@@ -187,13 +199,16 @@ def compare(
     figures: bool = True,
     policy_overrides: Mapping[str, Sequence[str]] | None = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
-    """The same scenario with each policy: each run's outputs, ``metrics.md``/``.csv`` and overlaid figures."""
+    """The same scenario with each policy or named variant (:func:`usvlab.variants.parse_variants`): each
+    run's outputs, ``metrics.md``/``.csv`` and overlaid figures."""
+    from .variants import parse_variants
+
     registry = _registry(registry)
-    policies = check_policies(policies, registry)
+    variants = parse_variants(policies, registry)
     with folder_lock(out_dir):
         return compare_batch(
             scenario,
-            policies,
+            variants,
             Path(out_dir),
             registry=registry,
             workers=workers or default_workers(),
@@ -396,6 +411,7 @@ class BatchResult:
     out_dir: Path
     skipped: int
     store_seconds: float
+    reconciled: str = ""
 
     @property
     def failed(self) -> list[Outcome]:
@@ -407,7 +423,7 @@ def batch(
     sources: Sequence[str | Path],
     out_dir: str | Path,
     *,
-    policies: Sequence[str] = ("pvo", "vo", "sbg_srf"),
+    policies: str | Sequence[str | Any] = ("pvo", "vo", "sbg_srf"),
     registry: Registry | None = None,
     executor: str = "local",
     executor_params: Mapping[str, Any] | None = None,
@@ -419,70 +435,127 @@ def batch(
     metrics: Sequence[str] | Mapping[str, Mapping[str, Any]] | None = None,
     overrides: Sequence[str] = (),
     progress: Any = None,
+    run_timeout: float | None = None,
 ) -> BatchResult:
-    """Every scenario of the sources (folders, suite manifests, files) with every policy, into a store.
+    """Every scenario of the sources (folders, suite manifests, files) with every policy variant, into a store.
 
-    Writes ``out_dir/results.parquet`` (one row per run, appended as runs finish),
-    ``out_dir/batch.json`` (what was asked) and, with ``keep_runs``, every run's outputs under
-    ``out_dir/runs/<scenario>/<policy>``.  With ``resume`` the runs already in the store (by
-    config hash) are not run again; failed ones are.
+    Writes ``out_dir/results.parquet`` (one row per run, each finished run journaled at once),
+    ``out_dir/batch.json`` (every invocation) and, with ``keep_runs``, every run's outputs under
+    ``out_dir/runs/<scenario>/<variant>``.  Every run is validated before the first one starts.
+    With ``resume`` the runs already in the store with the same configuration are not run
+    again, failed ones are; rows whose configuration changed are superseded and rows of
+    scenarios no longer in their suite are marked removed (:mod:`usvlab.store`).
 
     Parameters
     ----------
+    policies
+        Policy kinds or named variants (:func:`usvlab.variants.parse_variants`): a
+        comma-separated text such as ``"pvo,pvo_d30=pvo:{d_min: 30},vo"``, or a list.
     executor, executor_params
         The executor plugin and its parameters (``workers`` defaults to ``workers``).
     overrides
         ``dotted=value`` overrides applied to every scenario (after switching the policy).
+    run_timeout
+        Wall-clock seconds one run may take (default :data:`usvlab.batch.DEFAULT_RUN_TIMEOUT`;
+        ``0``: no limit).
     """
     import platform
+    from datetime import UTC, datetime
+
+    from pydantic import ValidationError
 
     from . import __version__
-    from .batch import Job, execute, metric_plugins, variant
+    from .batch import DEFAULT_RUN_TIMEOUT, build_jobs, execute, metric_plugins
+    from .config import validation_problems
+    from .errors import ConfigError
     from .extensions import Executor
-    from .store import ResultStore
+    from .store import ResultStore, StoreError
     from .suite import expand
+    from .variants import parse_variants
 
     registry = _registry(registry)
-    policies = check_policies(policies, registry)
+    if resume and overwrite:
+        raise UsvlabError("give --resume (keep the stored runs) or --overwrite (start again), not both")
+    variants = parse_variants(policies, registry)
     out = Path(out_dir)
     params = {**({"workers": workers} if workers else {}), **(executor_params or {})}
     cls = registry.get("executor", executor)
-    ex = registry.build(Executor, executor, {k: v for k, v in params.items() if k in cls.Params.model_fields})
+    try:
+        ex = registry.build(Executor, executor, {k: v for k, v in params.items() if k in cls.Params.model_fields})
+    except ValidationError as exc:
+        raise ConfigError(f"the {executor} executor's parameters", validation_problems(exc, cls.Params)) from None
+    chosen = metric_plugins(registry, metrics)
     scenarios = expand(sources, registry)
     if not scenarios:
         raise UsvlabError("the suites hold no scenarios")
+    runs_dir = out if (keep_runs or figures) else None
+    meta_path = out / "batch.json"
+    previous = _invocations(meta_path) if resume else []
+    tags = {"invocation": len(previous) + 1}
+    jobs = build_jobs(scenarios, variants, registry, overrides=overrides, store_dir=runs_dir, tags=tags)
+    timeout = DEFAULT_RUN_TIMEOUT if run_timeout is None else (run_timeout or None)
     with folder_lock(out):
         store = ResultStore(out, resume=resume, overwrite=overwrite)
-        jobs = []
-        for suite, sc in scenarios:
-            for pol in policies:
-                where = out / "runs" / sc.name / pol if (keep_runs or figures) else None
-                try:
-                    built = variant(sc, registry, avoidance=pol, overrides=overrides, source=f"{sc.name} [{pol}]")
-                    jobs.append(Job(sc.name, pol, where, scenario=built, tags={"suite": suite}))
-                except UsvlabError as exc:
-                    jobs.append(Job(sc.name, pol, where, error=str(exc), tags={"suite": suite}))
-        chosen = metric_plugins(registry, metrics)
+        stored = store.variant_records()
+        for v in variants:
+            if v.label in stored and stored[v.label][0] != v.hash:
+                raise StoreError(
+                    f"the label {v.label!r} is in the store {out} as {stored[v.label][1]}, and now stands for "
+                    f"{v.describe()}: give the new variant another label, or start the store again with --overwrite"
+                )
+        reconciled = store.reconcile([j.ident_row() for j in jobs], {s for s, _ in scenarios}) if resume else None
         done = store.done() if resume else set()
         skipped = sum(j.key in done for j in jobs)
-        atomic_write_json(
-            out / "batch.json",
-            {
-                "sources": [str(s) for s in sources],
-                "policies": list(policies),
-                "overrides": list(overrides),
-                "metrics": {m.kind: m.params.model_dump(mode="json") for m in chosen},
-                "executor": ex.describe(),
-                "runs": len(jobs),
-                "scenarios": len(scenarios),
-                "usvlab": __version__,
-                "python": platform.python_version(),
-            },
-        )
+        invocation = {
+            "invocation": len(previous) + 1,
+            "started": datetime.now(UTC).isoformat(timespec="seconds"),
+            "sources": [str(s) for s in sources],
+            "variants": {v.label: {"kind": v.kind, "params": dict(v.params), "hash": v.hash} for v in variants},
+            "policies": [v.label for v in variants],
+            "overrides": list(overrides),
+            "metrics": {m.kind: m.params.model_dump(mode="json") for m in chosen},
+            "executor": ex.describe(),
+            "run_timeout": timeout,
+            "runs": len(jobs),
+            "skipped": skipped,
+            "scenarios": len(scenarios),
+            "reconciled": reconciled.summary() if reconciled else "",
+            "usvlab": __version__,
+            "python": platform.python_version(),
+        }
+        # the latest invocation's fields stay at the top level, where readers of earlier stores look
+        atomic_write_json(meta_path, {**invocation, "invocations": [*previous, invocation]})
         outcomes = execute(
-            jobs, registry, executor=ex, figures=figures, metrics=chosen, store=store, skip=done, progress=progress
+            jobs,
+            registry,
+            executor=ex,
+            figures=figures,
+            metrics=chosen,
+            store=store,
+            skip=done,
+            progress=progress,
+            timeout=timeout,
         )
-        return BatchResult(outcomes, store.frame(), out, skipped, store.flush_seconds)
+        summary = reconciled.summary() if reconciled else ""
+        return BatchResult(outcomes, store.frame(), out, skipped, store.flush_seconds, summary)
+
+
+def _invocations(meta_path: Path) -> list[dict[str, Any]]:
+    """The invocations recorded in a store's ``batch.json`` (one for a store of an earlier version)."""
+    import json
+
+    if not meta_path.is_file():
+        return []
+    try:
+        data = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if not isinstance(data, dict):
+        return []
+    runs = data.get("invocations")
+    if isinstance(runs, list):
+        return [r for r in runs if isinstance(r, dict)]
+    return [data]
 
 
 def generate(
@@ -527,11 +600,14 @@ def recompute_metrics(
     *,
     metrics: Sequence[str] | Mapping[str, Mapping[str, Any]] | None = None,
     registry: Registry | None = None,
+    on_skip: Any = None,
 ) -> pd.DataFrame:
     """Compute metric plugins again on the kept runs of a store, without simulating them again.
 
-    Reads each ``runs/<scenario>/<policy>/`` (``config.yaml``, ``trajectory.parquet``), rewrites
-    its ``metrics.json`` and the run's row of ``results.parquet``; returns the table.
+    Reads each ``runs/<scenario>/<variant>/`` (``config.yaml``, ``trajectory.parquet``), rewrites
+    its ``metrics.json`` and the run's row of ``results.parquet``; returns the table.  A run
+    folder that cannot be read (a truncated trajectory, a missing config) is skipped and named
+    through ``on_skip(folder, reason)``; the others go on.
 
     Raises
     ------
@@ -556,16 +632,28 @@ def recompute_metrics(
         folders = sorted(p.parent for p in (root / "runs").glob("*/*/trajectory.parquet"))
         if not folders:
             raise UsvlabError(f"{root} keeps no runs (runs/<scenario>/<policy>/): they are kept with 'usvlab batch --keep-runs'")
+        by_hash: dict[str, list[dict[str, Any]]] = {}
+        for rec in store.frame().to_dict("records"):
+            row = {str(k): v for k, v in rec.items()}
+            if row.get("state") in (None, "current"):
+                by_hash.setdefault(str(row["config_hash"]), []).append(row)
         updates = []
         for folder in folders:
-            sc = load_scenario(folder / "config.yaml", registry=registry)
-            key = config_hash(sc)
-            if store.row(key) is None:
-                continue  # a run folder of another batch
-            record = RunRecord(sc, pd.read_parquet(folder / "trajectory.parquet"), math.nan, registry)
-            values = evaluate_metrics(record, chosen)
+            try:
+                sc = load_scenario(folder / "config.yaml", registry=registry)
+                rows = by_hash.get(config_hash(sc), [])
+                if not rows:
+                    continue  # a run folder of another batch, or of a superseded run
+                record = RunRecord(sc, pd.read_parquet(folder / "trajectory.parquet"), math.nan, registry)
+                values = evaluate_metrics(record, chosen)
+            except Exception as exc:  # a damaged run folder: name it and go on with the others
+                if on_skip is not None:
+                    on_skip(folder, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+                continue
             old = json.loads((folder / "metrics.json").read_text()) if (folder / "metrics.json").exists() else {}
             atomic_write_json(folder / "metrics.json", _json_safe({**old, **values}))
-            updates.append({"config_hash": key, **values})
+            for r in rows:
+                updates.append({k: r[k] for k in ("scenario", "variant", "avoidance", "seed", "config_hash")} | values)
         store.update(updates)
+        store.close()
         return store.frame()

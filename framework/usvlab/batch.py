@@ -16,8 +16,11 @@ executor at once, keep every finished row and raise :class:`Interrupted`.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import functools
 import hashlib
+import inspect
 import itertools
 import json
 import math
@@ -31,11 +34,12 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from .config import Scenario, apply_overrides, folder_label, load_yaml, resolve_scenario
-from .errors import UsvlabError
-from .extensions import Executor, Metric
+from .config import MAX_NAME_LENGTH, Scenario, apply_overrides, folder_label, load_yaml, resolve_scenario, switch_component
+from .errors import ConfigError, UsvlabError
+from .extensions import Executor, Metric, TaskFailed
 from .registry import Registry
-from .storage import atomic_path, atomic_write_text, replaced_folder
+from .storage import atomic_path, atomic_write_text, child_path, replaced_folder
+from .variants import Variant, parse_variants
 
 if TYPE_CHECKING:  # pragma: no cover
     from .store import ResultStore
@@ -76,7 +80,7 @@ class Job:
     name
         The scenario's name, for tables.
     avoidance
-        The avoidance policy's kind (or a variant's label), for tables.
+        The variant's label (the avoidance policy's kind for a plain kind), for tables.
     out_dir
         The run's output folder; ``None``: the run's outputs are not kept (its row is).
     scenario
@@ -84,7 +88,11 @@ class Job:
     error
         Why it could not be built.
     tags
-        Extra columns of the run's row (e.g. the suite it came from).
+        Extra columns of the run's row (the suite it came from, the invocation, the variant's
+        kind, hash and parameters, the scenario's ``base_hash``).
+    root
+        The output folder the user chose, of which ``out_dir`` is a part: no folder between
+        the two may be a symbolic link.
     """
 
     name: str
@@ -93,14 +101,38 @@ class Job:
     scenario: Scenario | None = None
     error: str | None = None
     tags: Mapping[str, Any] = field(default_factory=dict)
+    root: Path | None = None
 
     @functools.cached_property
-    def key(self) -> str:
+    def config_hash(self) -> str:
         """The run's config hash (of the scenario; of the name, policy and error if it could not be built)."""
         if self.scenario is not None:
             return config_hash(self.scenario)
         text = json.dumps([self.name, self.avoidance, self.error])
         return "unbuilt-" + hashlib.sha256(text.encode()).hexdigest()[:8]
+
+    @property
+    def seed(self) -> int | None:
+        """The scenario's seed (``None`` if it could not be built)."""
+        return None if self.scenario is None else self.scenario.seed
+
+    @functools.cached_property
+    def key(self) -> str:
+        """The run's key in a result store: identity (scenario, variant, seed) and configuration."""
+        from .store import run_key
+
+        return run_key(self.ident_row())
+
+    def ident_row(self) -> dict[str, Any]:
+        """The identifying columns of the run's row."""
+        return {
+            "scenario": self.name,
+            "variant": self.tags.get("variant", self.avoidance),
+            "avoidance": self.tags.get("avoidance", self.avoidance),
+            "seed": self.seed,
+            "config_hash": self.config_hash,
+            "base_hash": self.tags.get("base_hash"),
+        }
 
 
 @dataclass
@@ -205,15 +237,7 @@ def run_task(task: Task) -> dict[str, Any]:
     from .metrics import evaluate_metrics
 
     job, reg = task.job, task.registry
-    row: dict[str, Any] = {
-        "scenario": job.name,
-        "avoidance": job.avoidance,
-        **job.tags,
-        "status": "ok",
-        "error": None,
-        "config_hash": job.key,
-        "seed": None if job.scenario is None else job.scenario.seed,
-    }
+    row: dict[str, Any] = {**job.tags, **job.ident_row(), "state": "current", "status": "ok", "error": None}
     t0 = time.perf_counter()
     if job.scenario is None:
         msg = detail = job.error or "scenario could not be built"
@@ -225,7 +249,7 @@ def run_task(task: Task) -> dict[str, Any]:
             result = run(sc, registry=reg)
             values = evaluate_metrics(RunRecord(sc, result.trajectory, result.metrics.wall_time, reg), task.metrics)
             if job.out_dir is not None:
-                result.save(job.out_dir, figures=task.figures, metrics=values)
+                result.save(job.out_dir, figures=task.figures, metrics=values, root=job.root)
             row["wall_time"] = time.perf_counter() - t0
             row.update(values)
             return row
@@ -235,17 +259,32 @@ def run_task(task: Task) -> dict[str, Any]:
             msg = f"{type(exc).__name__}: {exc}"
             detail = f"{msg}\n\n{traceback.format_exc()}"
     if job.out_dir is not None:
-        with replaced_folder(job.out_dir) as out:
-            atomic_write_text(out / "error.txt", detail + "\n")
+        try:
+            with replaced_folder(job.out_dir, root=job.root) as out:
+                atomic_write_text(out / "error.txt", detail + "\n")
+        except (OSError, UsvlabError) as exc:  # the row still says why the run failed
+            msg += f" (its error.txt could not be written: {getattr(exc, 'strerror', None) or exc})"
     row.update(status="failed", error=one_line(msg, 2000), wall_time=time.perf_counter() - t0)
     return row
 
 
+def failed_row(job: Job, reason: str) -> dict[str, Any]:
+    """The row of a job that did not finish for a reason outside it (its worker died, it timed out)."""
+    return {**job.tags, **job.ident_row(), "state": "current", "status": "failed", "error": one_line(reason, 2000)}
+
+
 def _outcome(job: Job, row: dict[str, Any]) -> Outcome:
     if row.get("status") == "ok":
-        skip = {"scenario", "avoidance", "status", "error", "config_hash", "seed", "versions", *job.tags}
+        from .store import META_COLUMNS
+
+        skip = {*META_COLUMNS, *job.tags} - {"wall_time"}
         return Outcome(job.name, job.avoidance, job.out_dir, {k: v for k, v in row.items() if k not in skip}, None, row)
     return Outcome(job.name, job.avoidance, job.out_dir, None, row.get("error") or "failed", row)
+
+
+#: Default wall-clock limit of one run, seconds: far above any normal run (the paper's
+#: scenarios take about a second), low enough that a run that never ends does not hold a batch.
+DEFAULT_RUN_TIMEOUT = 1800.0
 
 
 def execute(
@@ -259,6 +298,7 @@ def execute(
     store: ResultStore | None = None,
     skip: Sequence[str] | set[str] = (),
     progress: Callable[[int, int, int], None] | None = None,
+    timeout: float | None = None,
 ) -> list[Outcome]:
     """Run the jobs (on ``executor``, default a local pool of ``workers``); outcomes in the jobs' order.
 
@@ -267,11 +307,17 @@ def execute(
     metrics
         The metric plugins computed on every run (:func:`metric_plugins`).
     store
-        Rows are added to it as runs finish, and it is flushed at the end (also when interrupted).
+        Each finished run's row is added to it (durably) as it arrives; the store is compacted
+        at the end, also when the batch is interrupted or fails.
     skip
-        Config hashes of runs not to run again (a resumed batch); their outcomes come from ``store``.
+        Run keys (:attr:`Job.key`) of runs not to run again (a resumed batch); their outcomes
+        come from ``store``.
     progress
         ``progress(done, total, failed)`` after each finished run.
+    timeout
+        Wall-clock seconds one run may take (``None``: no limit; ``usvlab batch`` gives
+        :data:`DEFAULT_RUN_TIMEOUT`); a run over it fails with the reason and its worker is
+        replaced.
 
     Raises
     ------
@@ -294,10 +340,14 @@ def execute(
     tasks = [Task(jobs[i], registry, chosen, figures) for i in todo]
     if progress:
         progress(done, total, failed)  # where a resumed batch starts
-    results = executor.map_unordered(run_task, tasks)
+    if "timeout" in inspect.signature(executor.map_unordered).parameters:
+        results = executor.map_unordered(run_task, tasks, timeout=timeout)
+    else:  # an executor written before the timeout was part of the contract: runs without a limit
+        results = executor.map_unordered(run_task, tasks)
     try:
-        for j, row in results:
+        for j, result in results:
             i = todo[j]
+            row = failed_row(jobs[i], result.reason) if isinstance(result, TaskFailed) else result
             rows[i] = row
             done += 1
             failed += row.get("status") != "ok"
@@ -308,17 +358,22 @@ def execute(
     except KeyboardInterrupt:
         results.close()  # the executor cancels what has not started and stops its workers
         if store is not None:
-            store.flush()
+            store.close()
         raise Interrupted(
             [
                 _outcome(job, row) if row is not None else Outcome(job.name, job.avoidance, job.out_dir, None, INTERRUPTED)
                 for job, row in zip(jobs, rows)
             ]
         ) from None
-    finally:
+    except BaseException:
         results.close()
+        if store is not None:  # every finished row is in the journal already; compact it if the disk lets us
+            with contextlib.suppress(UsvlabError, OSError):
+                store.close()
+        raise
+    results.close()
     if store is not None:
-        store.flush(final=True)
+        store.close()  # compacts the journal into the table
     return [_outcome(job, row) for job, row in zip(jobs, rows) if row is not None]
 
 
@@ -326,19 +381,93 @@ def variant(
     scenario: Scenario,
     registry: Registry,
     *,
-    avoidance: str | None = None,
+    avoidance: str | Variant | None = None,
     overrides: Sequence[str] = (),
     source: str | None = None,
 ) -> Scenario:
-    """``scenario`` with another avoidance policy (its own defaults unless it is the scenario's) and overrides."""
-    sc = scenario if avoidance is None else scenario.with_component("avoidance", avoidance, registry=registry)
-    if not overrides:
-        return sc
-    data = apply_overrides(sc.model_dump(mode="json"), overrides, source=source or "--set")
-    return resolve_scenario(data, source=source or f"{sc.name} with overrides", registry=registry)
+    """``scenario`` with another avoidance policy or variant, and ``dotted=value`` overrides, validated once.
+
+    A kind alone keeps the scenario's own parameters if the scenario names that kind and takes
+    the kind's defaults otherwise; a :class:`~usvlab.variants.Variant`'s parameters go over those.
+    """
+    if avoidance is None and not overrides:
+        return scenario
+    data = scenario.model_dump(mode="json")
+    if avoidance is not None:
+        v = avoidance if isinstance(avoidance, Variant) else Variant(avoidance, avoidance)
+        params = None
+        if v.params:
+            own = scenario.component("avoidance")
+            params = {**(own.params if own.kind == v.kind else {}), **v.params}
+        data = switch_component(data, "avoidance", v.kind, params)
+    if overrides:
+        data = apply_overrides(data, overrides, source=source or "--set")
+    return resolve_scenario(data, source=source or f"{scenario.name} with overrides", registry=registry)
+
+
+def base_hash(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
+    """A key of a scenario as a suite gives it, with a batch's overrides, before any variant (16 hex digits)."""
+    text = json.dumps({"scenario": scenario.model_dump(mode="json"), "overrides": list(overrides)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def build_jobs(
+    scenarios: Sequence[tuple[str, Scenario]],
+    variants: Sequence[Variant],
+    registry: Registry,
+    *,
+    overrides: Sequence[str] = (),
+    store_dir: Path | None = None,
+    tags: Mapping[str, Any] | None = None,
+) -> list[Job]:
+    """One job per scenario and variant, every one validated before any runs.
+
+    ``scenarios`` are ``(suite, scenario)`` pairs; a run's folder is
+    ``store_dir/runs/<scenario>/<variant>`` (``None``: runs are not kept), its names checked
+    (:func:`usvlab.storage.child_path`: no link on the way, nothing outside ``store_dir``).
+
+    Raises
+    ------
+    ConfigError
+        If any job cannot be built: each distinct problem once, naming the variant and the
+        scenarios it concerns.  Nothing has run or been written.
+    """
+    jobs: list[Job] = []
+    problems: dict[tuple[str, str], list[str]] = {}
+    for suite, sc in scenarios:
+        bh = base_hash(sc, overrides)
+        for v in variants:
+            try:
+                built = variant(sc, registry, avoidance=v, overrides=overrides, source=f"{sc.name} [{v.label}]")
+            except ConfigError as exc:
+                for fld, msg in exc.problems:
+                    problems.setdefault((f"variant {v.label!r} ({v.describe()}): {fld or '<root>'}", msg), []).append(sc.name)
+                continue
+            except UsvlabError as exc:
+                problems.setdefault((f"variant {v.label!r} ({v.describe()})", str(exc)), []).append(sc.name)
+                continue
+            where = None if store_dir is None else child_path(store_dir, "runs", sc.name, v.label)
+            meta = {
+                **(tags or {}),
+                "suite": suite,
+                "avoidance": v.kind,
+                "variant_hash": v.hash,
+                "variant_params": v.params_json(),
+                "base_hash": bh,
+            }
+            jobs.append(Job(sc.name, v.label, where, scenario=built, tags=meta, root=store_dir))
+    if problems:
+        n = len(scenarios)
+        lines: list[tuple[str, str]] = []
+        for (what, msg), names in problems.items():
+            on = f"all {n} scenario(s)" if len(names) == n else f"{len(names)} scenario(s): {', '.join(names[:4])}"
+            lines.append((what, f"{msg} [{on}{' ...' if len(names) > 4 else ''}]"))
+        raise ConfigError("the batch (nothing was run)", lines)
+    return jobs
 
 
 def _job(name: str, avoidance: str, out_dir: Path, build: Callable[[], Scenario]) -> Job:
+    """A job built now, or one that fails with the reason it cannot be built (a sweep's combination)."""
     try:
         return Job(name, avoidance, out_dir, scenario=build())
     except UsvlabError as exc:
@@ -347,7 +476,7 @@ def _job(name: str, avoidance: str, out_dir: Path, build: Callable[[], Scenario]
 
 def run_policies(
     scenario: Scenario,
-    policies: Sequence[str],
+    policies: Sequence[str | Variant],
     out_dir: Path,
     *,
     registry: Registry,
@@ -355,30 +484,19 @@ def run_policies(
     figures: bool = True,
     policy_overrides: Mapping[str, Sequence[str]] | None = None,
 ) -> list[Outcome]:
-    """Run ``scenario`` once per avoidance policy, outputs in ``out_dir/<policy>``.
+    """Run ``scenario`` once per avoidance policy or variant, outputs in ``out_dir/<label>``.
 
     The scenario's own avoidance parameters are kept for the policy it names; the others
-    start from their defaults.  ``policy_overrides`` maps a policy to extra ``dotted=value``
+    start from their defaults.  ``policy_overrides`` maps a label to extra ``dotted=value``
     overrides.
     """
-    jobs = [
-        _job(
-            scenario.name,
-            pol,
-            Path(out_dir) / pol,
-            functools.partial(
-                variant,
-                scenario,
-                registry,
-                avoidance=pol,
-                overrides=(policy_overrides or {}).get(pol, ()),
-                source=f"{scenario.name} [{pol}]",
-            ),
-        )
-        for pol in policies
-    ]
     from .store import ResultStore
 
+    variants = parse_variants(list(policies), registry)
+    jobs: list[Job] = []
+    for v in variants:
+        jobs += build_jobs([("", scenario)], [v], registry, overrides=(policy_overrides or {}).get(v.label, ()))
+    jobs = [dataclasses.replace(j, out_dir=child_path(out_dir, j.avoidance), root=Path(out_dir)) for j in jobs]
     return execute(jobs, registry, workers=workers, figures=figures, store=ResultStore(out_dir, overwrite=True))
 
 
@@ -426,7 +544,7 @@ def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> t
 
 def compare(
     scenario: Scenario,
-    policies: Sequence[str],
+    policies: Sequence[str | Variant],
     out_dir: Path,
     *,
     registry: Registry,
@@ -497,19 +615,25 @@ def sweep(
     combos = list(itertools.product(*[v for _, v in vary])) or [()]
     jobs, settings = [], []
     policy_base = {pol: variant(scenario, registry, avoidance=pol) for pol in policies}
+    used: set[str] = set()
     for combo in combos:
-        label = folder_label("_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base")
+        label = unique_label(
+            folder_label("_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"), combo, used
+        )
         overrides = [f"{k}={v}" for k, v in zip(keys, combo)]
         for pol in policies:
             base = policy_base[pol].model_dump(mode="json")
             # a malformed path fails here for every combination alike: the whole sweep stops with it
             data = apply_overrides(base, overrides)
             jobs.append(
-                _job(
-                    scenario.name,
-                    pol,
-                    out_dir / label / pol,
-                    functools.partial(resolve_scenario, data, source=f"{scenario.name} [{pol}]", registry=registry),
+                dataclasses.replace(
+                    _job(
+                        scenario.name,
+                        pol,
+                        out_dir / label / pol,
+                        functools.partial(resolve_scenario, data, source=f"{scenario.name} [{pol}]", registry=registry),
+                    ),
+                    tags={"variant": f"{pol}[{label}]", "avoidance": pol},
                 )
             )
             settings.append(dict(zip(keys, combo)))
@@ -521,6 +645,21 @@ def sweep(
         _sweep_tables(exc.outcomes, keys, settings, out_dir)
         raise
     return outcomes, _sweep_tables(outcomes, keys, settings, out_dir)
+
+
+def unique_label(label: str, key: Any, used: set[str]) -> str:
+    """``label``, or ``label`` shortened with a hash of ``key`` if another combination has it already.
+
+    Free text becomes the same folder name in several ways (``x/y``, ``x_y``, ``x?y``; names cut at
+    the length limit); each run still gets its own folder.  Compared case-insensitively, as some
+    file systems do.
+    """
+    out = label
+    if out.lower() in used:
+        digest = hashlib.sha256(repr(key).encode()).hexdigest()[:8]
+        out = f"{label[: MAX_NAME_LENGTH - 9]}-{digest}"
+    used.add(out.lower())
+    return out
 
 
 def _sweep_tables(

@@ -11,8 +11,8 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from .batch import Interrupted
-from .errors import ConfigError, SimulationError, UsvlabError
+from .batch import DEFAULT_RUN_TIMEOUT, Interrupted
+from .errors import ConfigError, OutputError, SimulationError, UsvlabError
 from .families import FAMILIES
 
 app = typer.Typer(
@@ -26,6 +26,13 @@ app = typer.Typer(
 SetOpt = Annotated[Optional[list[str]], typer.Option("--set", "-s", help="override a field: dotted.path=value (repeatable)")]
 WorkersOpt = Annotated[int, typer.Option("--workers", "--jobs", min=0, help="parallel runs (0: one process per core)")]
 PoliciesOpt = Annotated[str, typer.Option(help="comma-separated avoidance policies")]
+VariantsOpt = Annotated[
+    str,
+    typer.Option(
+        "--avoidance",
+        help="comma-separated policies or named variants: pvo,pvo_d30=pvo:{d_min: 30},vo, or a policies file (YAML)",
+    ),
+]
 FiguresOpt = Annotated[bool, typer.Option(help="write the PNG figures")]
 
 
@@ -53,6 +60,8 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             _fail(str(exc), 2)
         except SimulationError as exc:
             _fail(str(exc), 3)
+        except OutputError as exc:
+            _fail(str(exc), 4)
         except UsvlabError as exc:
             _fail(str(exc), 2)
         except OSError as exc:  # unwritable output folder, a file where a folder should be, full disk
@@ -215,7 +224,7 @@ def _print_outcomes(outcomes: Any, frame: Any, out: Path) -> None:
 @handle_errors
 def compare_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario file")],
-    avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
+    avoidance: VariantsOpt = "pvo,vo,sbg_srf",
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/compare/<name>)")] = None,
     set_: SetOpt = None,
     workers: WorkersOpt = 0,
@@ -226,7 +235,7 @@ def compare_cmd(
 
     sc = api.load(scenario, set_ or [])
     out = out or Path("runs") / "compare" / sc.name
-    outcomes, frame = api.compare(sc, _policies(avoidance), out, workers=_workers(workers), figures=figures)
+    outcomes, frame = api.compare(sc, avoidance, out, workers=_workers(workers), figures=figures)
     _print_outcomes(outcomes, frame, out)
 
 
@@ -470,13 +479,15 @@ def _metric_choice(kinds: str | None, params: list[str] | None) -> Any:
 def batch_cmd(
     suites: Annotated[list[Path], typer.Argument(help="folders of scenario files, suite manifests, or scenario files")],
     out: Annotated[Path, typer.Option("--out", "-o", help="the result store (a folder)")],
-    avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
+    avoidance: VariantsOpt = "pvo,vo,sbg_srf",
     executor: Annotated[str, typer.Option(help="where the runs are computed: local (default) or dask, or a plugin's")] = "local",
     address: Annotated[
         Optional[str], typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (default: a LocalCluster)")
     ] = None,
     workers: WorkersOpt = 0,
-    resume: Annotated[bool, typer.Option(help="skip the runs already in the store (by config hash)")] = False,
+    resume: Annotated[
+        bool, typer.Option(help="skip the runs already in the store with the same configuration; supersede changed ones")
+    ] = False,
     overwrite: Annotated[bool, typer.Option(help="start an existing store again")] = False,
     keep_runs: Annotated[bool, typer.Option(help="keep each run's config, trajectory and metrics under runs/")] = False,
     figures: Annotated[bool, typer.Option(help="write each run's figures (keeps the runs)")] = False,
@@ -485,8 +496,11 @@ def batch_cmd(
         Optional[list[str]], typer.Option(help="a metric's parameter: KIND.param=value, e.g. colregs.early_tcpa=20 (repeatable)")
     ] = None,
     set_: SetOpt = None,
+    run_timeout: Annotated[
+        float, typer.Option(min=0, help="wall-clock seconds one run may take before it is failed (0: no limit)")
+    ] = DEFAULT_RUN_TIMEOUT,
 ) -> None:
-    """Every scenario of the suites with every policy, into a result store (results.parquet)."""
+    """Every scenario of the suites with every policy variant, into a result store (results.parquet)."""
     from . import api
 
     params: dict[str, Any] = {"address": address} if address else {}
@@ -494,7 +508,7 @@ def batch_cmd(
         res = api.batch(
             [str(s) for s in suites],
             out,
-            policies=_policies(avoidance),
+            policies=avoidance,
             executor=executor,
             executor_params=params,
             workers=_workers(workers),
@@ -505,7 +519,10 @@ def batch_cmd(
             metrics=_metric_choice(metrics, metric_param),
             overrides=set_ or [],
             progress=bar,
+            run_timeout=run_timeout,
         )
+    if res.reconciled:
+        typer.echo(f"resumed: {res.reconciled}")
     ran = len(res.outcomes) - res.skipped
     typer.echo(
         f"{ran} run(s) done, {res.skipped} already in the store, {len(res.failed)} failed; "
@@ -556,7 +573,10 @@ def metrics_cmd(
     """Recompute metric plugins on the kept runs of a store, without simulating again."""
     from . import api
 
-    frame = api.recompute_metrics(store, metrics=_policies(metrics) if metrics else None)
+    def skipped(folder: Path, reason: str) -> None:
+        typer.echo(f"skipped {folder}: {reason}", err=True)
+
+    frame = api.recompute_metrics(store, metrics=_policies(metrics) if metrics else None, on_skip=skipped)
     typer.echo(f"recomputed the metrics of {len(frame)} row(s) in {store / 'results.parquet'}")
 
 
@@ -565,12 +585,15 @@ def metrics_cmd(
 def report(
     store: Annotated[Path, typer.Argument(help="a result store (also while its batch runs)")],
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="where to write report.html and report.md")] = None,
-    worst: Annotated[int, typer.Option(help="trajectories of this many worst runs (kept runs only)")] = 6,
+    worst: Annotated[int, typer.Option(min=0, help="trajectories of this many worst runs (kept runs only)")] = 6,
+    reference: Annotated[
+        Optional[str], typer.Option(help="the variant the others are compared with (default: the batch's first)")
+    ] = None,
 ) -> None:
     """Build report.html (self-contained) and report.md from a result store."""
     from .report import build_report
 
-    html, md = build_report(store, out or store, worst=worst)
+    html, md = build_report(store, out or store, worst=worst, reference=reference)
     typer.echo(f"wrote {html} and {md}")
 
 

@@ -31,6 +31,10 @@ class ConfigError(UsvlabError):
         super().__init__("\n".join(lines))
 
 
+class OutputError(UsvlabError):
+    """An output could not be written (a full disk, a file size limit); what was written before is kept."""
+
+
 class UnknownComponentError(UsvlabError):
     """A component name does not match any registered component of its family."""
 

@@ -17,7 +17,7 @@ line (``usvlab batch --metrics``, ``usvlab generate KIND``, ``usvlab batch --exe
 from __future__ import annotations
 
 from abc import abstractmethod
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
@@ -84,13 +84,18 @@ class Metric(Component):
     family: ClassVar[str] = "metric"
     #: ``{column: description with unit}`` of the values :meth:`compute` returns.
     columns: ClassVar[dict[str, str]] = {}
+    #: ``{column: type}`` for the columns that are not numbers: ``"bool"``, ``"int"``, ``"text"``
+    #: or ``"json"`` (a mapping or a list); every other column is a ``"float"`` (an int is
+    #: taken as a float).  ``None`` is always allowed.  A value of another type fails the run,
+    #: naming the metric, so one column never holds two types in the results table.
+    column_types: ClassVar[dict[str, str]] = {}
 
     @abstractmethod
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
         """The metric's values for ``run``, keyed by the names in :attr:`columns`.
 
         A value that does not apply to the run (a time lost when the goal was never reached)
-        is ``None``.
+        is ``None``; each value has its column's type (:attr:`column_types`).
         """
 
 
@@ -113,7 +118,7 @@ class ScenarioGenerator(Component):
     def generate(self, count: int, seed: int, registry: Registry) -> list[Scenario]:
         """``count`` scenarios drawn from ``seed``."""
 
-    def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
+    def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Iterator[Scenario]:
         """The scenarios of :meth:`generate`, one at a time (the same ones, in the same order).
 
         Parameters

@@ -330,5 +330,54 @@ def evaluate_metrics(record: Any, metrics: Any) -> dict[str, Any]:
         undeclared = sorted(set(values) - set(m.columns)) if m.kind != "core" else []
         if undeclared:
             raise UsvlabError(f"metric {m.kind!r} returned columns it does not declare: {', '.join(undeclared)}")
-        out.update(values)
+        out.update({k: checked_value(m.kind, k, v, m.column_types.get(k, "float")) for k, v in values.items()})
     return out
+
+
+#: The Python types a metric column of each declared type takes (``None`` aside).
+_COLUMN_TYPES: dict[str, tuple[type, ...]] = {
+    "float": (float, int),
+    "int": (int,),
+    "bool": (bool,),
+    "text": (str,),
+    "json": (dict, list),
+}
+
+
+def checked_value(metric: str, column: str, value: Any, declared: str) -> Any:
+    """``value`` as a plain Python value of the column's declared type (numpy scalars unwrapped).
+
+    Raises
+    ------
+    UsvlabError
+        Naming the metric and column, if the value has another type, a float is not finite,
+        or the declared type is not one of ``float``, ``int``, ``bool``, ``text``, ``json``.
+    """
+    import math
+
+    from .errors import UsvlabError
+
+    if declared not in _COLUMN_TYPES:
+        raise UsvlabError(f"metric {metric!r} declares column {column!r} as {declared!r}; use one of {', '.join(_COLUMN_TYPES)}")
+    if value is None:
+        return None
+    if isinstance(value, np.generic):
+        value = value.item()
+    is_bool = isinstance(value, bool)
+    ok = isinstance(value, _COLUMN_TYPES[declared]) and (is_bool == (declared == "bool"))
+    if not ok:
+        raise UsvlabError(
+            f"metric {metric!r} returned {type(value).__name__} {excerpt_value(value)} for column {column!r}, "
+            f"which it declares as {declared} (Metric.column_types)"
+        )
+    if declared == "float":
+        value = float(value)
+        if not math.isfinite(value):
+            return None  # not defined for this run, as None
+    return value
+
+
+def excerpt_value(value: Any, limit: int = 40) -> str:
+    """A short repr of ``value`` for a message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

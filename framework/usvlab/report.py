@@ -1,14 +1,17 @@
 """Reports of a result store: ``report.html`` (self-contained, figures embedded) and ``report.md``.
 
-Built from ``results.parquet`` alone, so a report can be made while the batch still runs (of
-the rows written so far).  Contents:
+Built from the store alone (``results.parquet`` and its journal), so a report can be made while
+the batch still runs (of the runs finished so far).  Only the rows that count are read
+(:func:`usvlab.store.current_results`: superseded and removed rows are history); "policy" below
+means a variant label (``pvo``, ``pvo_d30``).  Contents:
 
 * per policy, and per policy and encounter type: runs, failures, collision, safety-violation
   and goal rates with 95 % Wilson score intervals, mean minimum distance, time lost,
   alterations and COLREG score;
 * distributions per policy: the empirical CDF of the minimum distance, and of time lost,
   alterations and the COLREG score;
-* paired comparisons of every policy with the first (the same scenarios): for continuous
+* paired comparisons of every policy with the reference (the batch's first unless
+  ``reference`` names another; exactly one run per scenario and seed of each): for continuous
   metrics the mean difference with a 95 % bootstrap interval and the Wilcoxon signed-rank test,
   for collisions and safety violations McNemar's exact test on the discordant pairs
   (``scipy.stats``);
@@ -30,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from .storage import atomic_write_text
-from .store import load_results
+from .store import StoreError, current_results, load_results
 
 #: Continuous metrics compared pairwise: (column, label, larger is better).
 PAIRED_METRICS = (
@@ -109,8 +112,29 @@ def _policy_order(root: Path, results: pd.DataFrame) -> list[str]:
     return [p for p in dict.fromkeys([*given, *sorted(present)]) if p in present]
 
 
+def _by_run(frame: pd.DataFrame, policy: str) -> pd.DataFrame:
+    """The runs of ``policy`` indexed by ``(scenario, seed)``; two runs of one pair are refused."""
+    rows = frame[frame["avoidance"] == policy]
+    seeds = rows["seed"] if "seed" in rows else pd.Series(0, index=rows.index)
+    indexed = rows.set_index([rows["scenario"].astype(str), pd.to_numeric(seeds, errors="coerce").fillna(-1).astype("int64")])
+    dup = indexed.index[indexed.index.duplicated()]
+    if len(dup):
+        n = int(indexed.index.duplicated(keep=False).sum())
+        raise StoreError(
+            f"paired statistics need one run per scenario and seed of each policy; {policy!r} has "
+            f"{n} runs for {len(set(dup))} pair(s), e.g. {dup[0][0]!r} seed {dup[0][1]}"
+        )
+    return indexed
+
+
 def paired_table(results: pd.DataFrame, policies: Sequence[str] | None = None, seed: int = 0) -> pd.DataFrame:
-    """Every policy against the first of ``policies`` on the scenarios both finished (see the module docstring)."""
+    """Every policy against the first of ``policies`` on the runs both finished, paired by scenario and seed.
+
+    Raises
+    ------
+    StoreError
+        If a policy has two runs of one scenario and seed (the pairing would be ambiguous).
+    """
     from scipy import stats
 
     ok = results[results["status"] == "ok"]
@@ -118,10 +142,10 @@ def paired_table(results: pd.DataFrame, policies: Sequence[str] | None = None, s
     if len(policies) < 2:
         return pd.DataFrame()
     ref = policies[0]
-    base = ok[ok["avoidance"] == ref].set_index("scenario")
+    base = _by_run(ok, ref)
     rows = []
     for pol in policies[1:]:
-        other = ok[ok["avoidance"] == pol].set_index("scenario")
+        other = _by_run(ok, pol)
         common = base.index.intersection(other.index)
         for col, label, _ in PAIRED_METRICS:
             if col not in ok:
@@ -217,7 +241,10 @@ def worst_runs_figure(results: pd.DataFrame, root: Path, n: int) -> tuple[Any, l
     for r in ok.sort_values("min_distance").itertuples():
         folder = root / "runs" / str(r.scenario) / str(r.avoidance)
         if (folder / "trajectory.parquet").is_file():
-            cands.append((r, folder))
+            try:
+                cands.append((r, pd.read_parquet(folder / "trajectory.parquet")))
+            except Exception:  # a damaged trajectory (a truncated file) is left out of the figure
+                continue
         if len(cands) >= n:
             break
     if not cands:
@@ -227,8 +254,7 @@ def worst_runs_figure(results: pd.DataFrame, root: Path, n: int) -> tuple[Any, l
     fig = Figure(figsize=(4.2 * cols, 4.0 * rows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
     names = []
-    for ax, (r, folder) in zip(axes, cands):
-        df = pd.read_parquet(folder / "trajectory.parquet")
+    for ax, (r, df) in zip(axes, cands):
         ax.plot(df["y"], df["x"], color="C0", lw=1.5, label="own ship")
         for name in sorted({c.split(".")[1] for c in df.columns if c.startswith("obs.")}):
             ax.plot(df[obstacle_column(name, "y")], df[obstacle_column(name, "x")], color="C3", lw=1, ls="--")
@@ -254,15 +280,39 @@ def _d_min(results: pd.DataFrame) -> float | None:
     return None
 
 
-def build_report(store: str | Path, out_dir: str | Path | None = None, *, worst: int = 6) -> tuple[Path, Path]:
-    """Write ``report.html`` and ``report.md`` for the store at ``store`` into ``out_dir`` (default: the store)."""
+def build_report(
+    store: str | Path, out_dir: str | Path | None = None, *, worst: int = 6, reference: str | None = None
+) -> tuple[Path, Path]:
+    """Write ``report.html`` and ``report.md`` for the store at ``store`` into ``out_dir`` (default: the store).
+
+    Parameters
+    ----------
+    reference
+        The variant label the others are compared with (default: the batch's first).
+
+    Raises
+    ------
+    StoreError
+        If the store cannot be read, holds no run that counts, or ``reference`` is not one of its
+        variants.
+    """
     root = Path(store)
     out = Path(out_dir) if out_dir is not None else root
-    results = load_results(root)
+    if worst < 0:
+        raise StoreError(f"worst must be 0 or more (got {worst})")
+    results = current_results(load_results(root))
+    if results.empty:
+        raise StoreError(f"{root} holds no run that counts yet (no row, or every row superseded): run the batch first")
+    results["kind"] = results["avoidance"]
+    results["avoidance"] = results["variant"].astype(str)  # the label names a policy in every table
     if "encounter" not in results:
         results["encounter"] = "all"
-    results["encounter"] = results["encounter"].fillna("-")
+    results["encounter"] = results["encounter"].fillna("-").astype(str)
     order = _policy_order(root, results)
+    if reference is not None:
+        if reference not in order:
+            raise StoreError(f"--reference {reference!r} is not a variant of {root}; it holds {', '.join(order)}")
+        order = [reference, *[p for p in order if p != reference]]
     results["avoidance"] = pd.Categorical(results["avoidance"], categories=order, ordered=True)
     by_policy = rates_table(results, ["avoidance"])
     # a run with several targets counts once under each encounter type it holds

@@ -31,6 +31,15 @@ class CoreMetrics(Metric):
         "path_length": "distance sailed, m",
         "max_cross_track_error": "max |cross-track error|, m",
     }
+    # the types of every field of usvlab.Metrics this metric returns (all are columns)
+    column_types: ClassVar[dict[str, str]] = {
+        "min_distance_by_obstacle": "json",
+        "encounters": "json",
+        "safety_violated": "bool",
+        "collided": "bool",
+        "reached_goal": "bool",
+        **dict.fromkeys(("course_alterations", "small_alterations", "searches", "mode_switches", "command_chatter"), "int"),
+    }
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
         from usvlab.metrics import compute_metrics

@@ -92,6 +92,12 @@ class ColregCompliance(Metric):
         "stand_on_kept": "every stand-on vessel role kept course and speed while it should",
         "colregs": "per obstacle: type, role, action time/range/TCPA, turns, passing side, scores (JSON)",
     }
+    column_types: ClassVar[dict[str, str]] = {
+        "encounter": "text",
+        "give_way_starboard": "bool",
+        "stand_on_kept": "bool",
+        "colregs": "json",
+    }
 
     class Params(ComponentParams):
         action_course_deg: float = Field(5.0, gt=0, description="a heading change this large is an action, deg")
