@@ -473,3 +473,21 @@ def test_the_lock_file_is_removed_only_if_it_is_still_the_one_locked(tmp_path):
     with folder_lock(tmp_path):
         pass
     assert not os.path.lexists(lock)
+
+
+def test_a_generator_parameter_a_scenario_cannot_take_is_a_message_not_a_traceback(usvlab_cmd, tmp_path):
+    out = tmp_path / "g"
+    args = [*usvlab_cmd, "generate", "random_encounters", "--count", "2", "--out", str(out), "--set", "name=../x"]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "generator 'random_encounters'" in p.stderr and "cannot be a folder name" in p.stderr
+    assert "Traceback" not in p.stderr and not out.exists() and not (tmp_path / "x").exists()
+
+
+def test_seeds_beyond_the_table_s_int64_are_refused_where_they_are_parsed(usvlab_cmd, tmp_path):
+    args = [*usvlab_cmd, "generate", "colreg", "--count", "1", "--out", str(tmp_path / "g"), "--seed", str(2**64)]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "--seed" in p.stderr and not (tmp_path / "g").exists()
+    manifest = tmp_path / "m.yaml"
+    manifest.write_text(f"name: m\nseed: {2**63}\nitems:\n  - generate: colreg\n    count: 1\n")
+    p = subprocess.run([*usvlab_cmd, "batch", str(manifest), "--out", str(tmp_path / "st")], capture_output=True, text=True)
+    assert p.returncode == 2 and "seed" in p.stderr and "Traceback" not in p.stderr

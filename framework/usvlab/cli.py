@@ -10,8 +10,10 @@ from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
+from pydantic import ValidationError
 
 from .batch import DEFAULT_RUN_TIMEOUT, Interrupted
+from .config import MAX_SEED
 from .errors import ConfigError, OutputError, SimulationError, UsvlabError
 from .families import FAMILIES
 
@@ -67,6 +69,9 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
         except OSError as exc:  # unwritable output folder, a file where a folder should be, full disk
             where = f" ({exc.filename})" if exc.filename else ""
             _fail(f"cannot write the outputs: {exc.strerror or exc}{where}", 4)
+        except ValidationError as exc:  # parameters a plugin validates itself, past usvlab's own checks
+            lines = [f"  {'.'.join(map(str, e['loc'])) or '<root>'}: {e['msg']}" for e in exc.errors()]
+            _fail(f"invalid {exc.title}:\n" + "\n".join(lines), 2)
 
     return wrapper
 
@@ -546,7 +551,7 @@ def generate(
         ),
     ],
     count: Annotated[int, typer.Option(min=1, help="number of scenarios (at most 1,000,000: usvlab.suite.MAX_SCENARIOS)")] = 10,
-    seed: Annotated[int, typer.Option(min=0, help="seed: the same seed gives the same files")] = 0,
+    seed: Annotated[int, typer.Option(min=0, max=MAX_SEED, help="seed: the same seed gives the same files")] = 0,
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="replace --out even if it holds files usvlab generate did not write")
     ] = False,

@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from .batch import INTERRUPTED, Interrupted, Job, Outcome, execute, one_line, variant
 from .colregs import Encounter, classify
-from .config import Scenario, apply_overrides, load_scenario, read_config_file, safe_name
+from .config import MAX_SEED, Scenario, apply_overrides, load_scenario, read_config_file, safe_name
 from .errors import ConfigError, UsvlabError
 from .kinematics import course_velocity, wrap_angle
 from .registry import Registry
@@ -74,7 +74,7 @@ class MonteCarloSpec(_Model):
     name: str = Field(description="batch name; becomes a folder name (one path component)")
     base: str = Field(description="template name (see 'usvlab templates') or scenario file the samples start from")
     runs: int = Field(100, ge=1, description="number of samples")
-    seed: int = Field(0, ge=0, description="seed of the sample generator")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the sample generator")
     policies: list[str] = Field(default_factory=lambda: ["pvo", "vo", "sbg_srf"], min_length=1)
     overrides: list[str] = Field(default_factory=list, description="dotted=value overrides applied to the base")
     obstacles: ObstacleDistribution = Field(default_factory=ObstacleDistribution)

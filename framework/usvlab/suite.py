@@ -31,7 +31,7 @@ from typing import Any, overload
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .config import Scenario, load_scenario, read_config_file, safe_name
+from .config import MAX_SEED, Scenario, load_scenario, read_config_file, safe_name
 from .errors import ConfigError, UsvlabError
 from .extensions import ScenarioGenerator
 from .registry import Registry
@@ -55,7 +55,9 @@ class SuiteItem(_Model):
     path: str | None = Field(None, description="a scenario file, a folder of them, or another manifest (relative to this file)")
     generate: str | None = Field(None, description="a generator's kind")
     count: int = Field(10, ge=1, le=MAX_SCENARIOS, description="scenarios to generate")
-    seed: int | None = Field(None, ge=0, description="the generator's seed (default: the suite's seed plus the item's index)")
+    seed: int | None = Field(
+        None, ge=0, le=MAX_SEED, description="the generator's seed (default: the suite's seed plus the item's index)"
+    )
     params: dict[str, Any] = Field(default_factory=dict, description="the generator's parameters")
 
     @model_validator(mode="after")
@@ -69,7 +71,7 @@ class SuiteManifest(_Model):
     """A named list of scenario sources."""
 
     name: str = Field(description="the suite's name (the 'suite' column of the results)")
-    seed: int = Field(0, ge=0, description="seed of the generators that give none")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the generators that give none")
     items: list[SuiteItem] = Field(min_length=1)
 
     @field_validator("name")
@@ -134,8 +136,25 @@ def generated(kind: str, count: int, seed: int, params: dict[str, Any], registry
 
 
 def _checked(kind: str, scenarios: Iterable[Scenario], count: int) -> Iterator[Scenario]:
+    """The generator's scenarios, each checked as it arrives; a generator's own error names it."""
     seen: set[str] = set()
-    for n, sc in enumerate(scenarios, 1):
+    it = iter(scenarios)
+    n = 0
+    while True:
+        try:
+            sc = next(it)
+        except StopIteration:
+            return
+        except ValidationError as exc:  # a parameter the generator accepted but a scenario cannot take
+            model = getattr(exc, "title", "") or "scenario"
+            raise ConfigError(
+                f"generator {kind!r} ({model})", [(".".join(map(str, e["loc"])), e["msg"]) for e in exc.errors()]
+            ) from None
+        except UsvlabError:
+            raise
+        except Exception as exc:  # a bug in the plugin must not end in a traceback
+            raise UsvlabError(f"generator {kind!r} failed: {type(exc).__name__}: {exc}") from exc
+        n += 1
         if n > count:
             raise UsvlabError(f"generator {kind!r} returned more than the {count} scenario(s) asked for")
         if not isinstance(sc, Scenario):
