@@ -102,14 +102,16 @@ def no_children_left(pids: list[int] | None = None) -> None:
 # ---------------------------------------------------------------- local
 def test_results_come_back_in_finishing_order_with_their_index(tmp_path):
     flag = tmp_path / "flag"
-    # task 0 can only finish after task 3 has run on the other worker
-    tasks = [("await", flag), ("ok", 1), ("ok", 2), ("touch", flag), ("ok", 4)]
+    # task 0 can only finish once this process has received every other result and touched the flag
+    tasks = [("await", flag), ("ok", 1), ("ok", 2), ("ok", 3), ("ok", 4)]
     order = []
     with within(60):
         for i, result in LocalExecutor(workers=2).map_unordered(act, tasks):
             order.append((i, result))
-    assert sorted(order, key=lambda p: p[0]) == [(0, "awaited"), (1, 10), (2, 20), (3, "touched"), (4, 40)]
-    assert [i for i, _ in order].index(3) < [i for i, _ in order].index(0)
+            if len(order) == 4:
+                flag.touch()
+    assert sorted(order, key=lambda p: p[0]) == [(0, "awaited"), (1, 10), (2, 20), (3, 30), (4, 40)]
+    assert order[-1][0] == 0
     no_children_left()
 
 

@@ -330,6 +330,9 @@ class TrafficModel(Component):
     """
 
     family: ClassVar[str] = "traffic"
+    #: Whether the model follows the obstacles' ``waypoints``; a scenario giving waypoints to a
+    #: model that ignores them is refused at validation, naming the kinds that follow them.
+    uses_waypoints: ClassVar[bool] = False
     context: TrafficContext
 
     def bind(self, context: TrafficContext) -> None:

@@ -827,9 +827,28 @@ def resolve_scenario(data: dict[str, Any], *, source: str = "<dict>", registry: 
             problems += nested_problems
             if nested is not None:
                 spec.params[fname] = nested
+    problems += _unused_waypoints(scenario, registry)
     if problems:
         raise ConfigError(source, problems)
     return scenario
+
+
+def _unused_waypoints(scenario: Scenario, registry: Registry) -> list[tuple[str, str]]:
+    """Obstacle waypoints under a traffic model that ignores them (they would be silently unused)."""
+    kind = scenario.component("traffic").kind
+    try:
+        cls = registry.get("traffic", kind)
+    except UnknownComponentError:
+        return []  # reported already
+    if getattr(cls, "uses_waypoints", False):
+        return []
+    followers = [k for k in registry.names("traffic") if getattr(registry.get("traffic", k), "uses_waypoints", False)]
+    hint = f"the traffic kind(s) that follow them: {', '.join(followers)}" if followers else "no traffic kind follows them"
+    return [
+        (f"obstacles.{i}.waypoints", f"traffic {kind!r} ignores obstacle waypoints; {hint} (components.traffic.kind)")
+        for i, o in enumerate(scenario.obstacles)
+        if o.waypoints is not None
+    ]
 
 
 def _resolve_component(

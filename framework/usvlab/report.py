@@ -15,6 +15,8 @@ means a variant label (``pvo``, ``pvo_d30``).  Contents:
   metrics the mean difference with a 95 % bootstrap interval and the Wilcoxon signed-rank test,
   for collisions and safety violations McNemar's exact test on the discordant pairs
   (``scipy.stats``);
+* the outcome (minimum distance, COLREG score) against the primary target's TCPA and DCPA at
+  the start (metric ``initial_geometry``), one point per run;
 * a grid of the worst runs' trajectories (smallest minimum distance; runs kept with
   ``--keep-runs`` only).
 """
@@ -230,6 +232,41 @@ def distribution_figure(results: pd.DataFrame, d_min: float | None) -> Any:
     return fig
 
 
+def initial_conditions_figure(results: pd.DataFrame, d_min: float | None) -> Any | None:
+    """Outcome against the encounter's initial geometry: minimum distance and COLREG score over the
+    primary target's TCPA and DCPA at t = 0 (metric ``initial_geometry``), one colour per policy.
+
+    ``None`` when the table has no initial geometry.
+    """
+    from matplotlib.figure import Figure
+
+    from .plotting import COLORS
+
+    ok = results[results["status"] == "ok"]
+    if not {"initial_tcpa", "initial_dcpa"} <= set(ok.columns) or ok["initial_tcpa"].isna().all():
+        return None
+    outcomes = [(c, lb) for c, lb in (("min_distance", "minimum distance [m]"), ("colreg_score", "COLREG score")) if c in ok]
+    fig = Figure(figsize=(11, 3.8 * len(outcomes)), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(len(outcomes), 2))
+    order = list(results["avoidance"].cat.categories) if hasattr(results["avoidance"], "cat") else []
+    for row, (col, label) in zip(axes, outcomes):
+        for ax, (x, xlabel) in zip(row, (("initial_tcpa", "initial TCPA [s]"), ("initial_dcpa", "initial DCPA [m]"))):
+            for i, pol in enumerate(order or dict.fromkeys(ok["avoidance"].astype(str))):
+                sel = ok[ok["avoidance"] == pol]
+                xs = pd.to_numeric(sel[x], errors="coerce").to_numpy(dtype=float)
+                ys = pd.to_numeric(sel[col], errors="coerce").to_numpy(dtype=float)
+                ax.scatter(xs, ys, s=10, alpha=0.6, color=COLORS[i % len(COLORS)], label=pol)
+            if col == "min_distance" and d_min is not None:
+                ax.axhline(d_min, color="k", ls="--", lw=1, label=f"d_min = {d_min:g} m")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if handles:
+        axes[0, 0].legend(handles, labels, fontsize=7)
+    return fig
+
+
 def worst_runs_figure(results: pd.DataFrame, root: Path, n: int) -> tuple[Any, list[str]] | None:
     """Trajectories of the ``n`` kept runs with the smallest minimum distance (``None`` without kept runs)."""
     from matplotlib.figure import Figure
@@ -336,6 +373,9 @@ def build_report(
     md += ["", "## Failed runs", "", md_table(failed), "", "Figures: see report.html.", ""]
 
     figs = [("Distributions per policy", _png(distribution_figure(results, _d_min(results))), "")]
+    initial = initial_conditions_figure(results, _d_min(results))
+    if initial is not None:
+        figs.append(("Outcome against the initial geometry (primary target at t = 0)", _png(initial), ""))
     worst_fig = worst_runs_figure(results, root, worst)
     if worst_fig is not None:
         figs.append((f"The {len(worst_fig[1])} worst runs (smallest minimum distance)", _png(worst_fig[0]), ""))

@@ -139,7 +139,69 @@ class ControlEffort(Metric):
         }
 
 
-BUILTIN_METRICS = (CoreMetrics, OnsetCPA, Efficiency, ControlEffort, ColregCompliance)
+class InitialGeometry(Metric):
+    """The encounter as it starts: per target, the geometry a generator draws (type, range, bearing,
+    TCPA, DCPA, speed ratio), read from the first row of the run, so outcomes can be analysed against
+    initial conditions (``usvlab report`` plots them).
+
+    The *primary* target, whose figures fill the scalar columns, is the one with the smallest DCPA
+    among those approaching (TCPA >= 0), else the nearest.
+    """
+
+    kind = "initial_geometry"
+    columns: ClassVar[dict[str, str]] = {
+        "initial_encounter": "encounter types of the targets at t = 0, '+'-joined and sorted",
+        "initial_range": "range to the primary target at t = 0, m",
+        "initial_bearing_deg": "relative bearing of the primary target at t = 0, deg clockwise from the bow, [0, 360)",
+        "initial_tcpa": "TCPA of the primary target at t = 0 (present velocities), s",
+        "initial_dcpa": "DCPA of the primary target at t = 0, m",
+        "initial_speed_ratio": "speed of the primary target over the own ship's at t = 0",
+        "initial_geometry": "per target at t = 0: type, range, bearing_deg, tcpa, dcpa, speed_ratio (JSON)",
+    }
+    column_types: ClassVar[dict[str, str]] = {"initial_encounter": "text", "initial_geometry": "json"}
+
+    def compute(self, run: RunRecord) -> dict[str, MetricValue]:
+        from usvlab.colregs import Encounter, classify
+        from usvlab.cpa import cpa
+        from usvlab.engine import obstacle_column
+        from usvlab.kinematics import course_velocity, ned_velocity, relative_bearing
+
+        if not run.scenario.obstacles:
+            return dict.fromkeys(self.columns)
+        row = run.trajectory.iloc[0]
+        eta = np.array([row["x"], row["y"], row["psi"]], dtype=float)
+        v_a = ned_velocity(eta[None, :], np.array([[row["u"], row["v"], row["r"]]], dtype=float))[0]
+        own_speed = float(np.hypot(*v_a))
+        per: dict[str, dict[str, Any]] = {}
+        for o in run.scenario.obstacles:
+            col = lambda f, n=o.name: float(row[obstacle_column(n, f)])  # noqa: E731
+            p_b = np.array([col("x"), col("y")])
+            course = col("course")
+            v_b = course_velocity(np.array([col("speed")]), np.array([course]))[0]
+            t, d = cpa(eta[None, :2], v_a[None, :], p_b[None, :], v_b[None, :])
+            code = int(classify(eta[:2], float(eta[2]), v_a, p_b[None, :], np.array([course]), v_b[None, :])[0])
+            per[o.name] = {
+                "type": Encounter(code).label,
+                "range": float(np.hypot(*(p_b - eta[:2]))),
+                "bearing_deg": float(np.degrees(np.atleast_1d(relative_bearing(eta[:2], float(eta[2]), p_b[None, :]))[0])),
+                "tcpa": float(t[0]),
+                "dcpa": float(d[0]),
+                "speed_ratio": col("speed") / own_speed if own_speed > 0 else None,
+            }
+        ahead = {n: g for n, g in per.items() if g["tcpa"] >= 0.0}
+        primary = min(ahead.values(), key=lambda g: g["dcpa"]) if ahead else min(per.values(), key=lambda g: g["range"])
+        return {
+            "initial_encounter": "+".join(sorted(g["type"] for g in per.values())),
+            "initial_range": primary["range"],
+            "initial_bearing_deg": primary["bearing_deg"],
+            "initial_tcpa": primary["tcpa"],
+            "initial_dcpa": primary["dcpa"],
+            "initial_speed_ratio": primary["speed_ratio"],
+            "initial_geometry": per,
+        }
+
+
+BUILTIN_METRICS = (CoreMetrics, OnsetCPA, Efficiency, ControlEffort, ColregCompliance, InitialGeometry)
 
 
 @hookimpl

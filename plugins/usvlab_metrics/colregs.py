@@ -45,6 +45,11 @@ course and speed and no port turn).  An obstacle's score is the mean of its rule
 ``colreg_score`` the mean over the obstacles that posed a risk, ``colreg_rule<N>`` the mean of
 rule N over the obstacles it applied to (``None`` where none did).
 
+A run that collides (hulls touching, as ``collided`` of the core metrics) keeps no rule: its
+``colreg_score`` is 0, every rule column that applied is 0 (every one, if no risk was ever
+seen), each obstacle's scores in ``colregs`` are 0, and ``colreg_void`` says why ("collision
+with T1 at 42.3 s: every rule scored 0"); it is ``None`` for a run without a collision.
+
 Limits: the heading is the vessel's own (not the route's): a waypoint turn inside a window
 counts as an alteration, so score encounters on straight legs (as the generated suites are).
 """
@@ -80,6 +85,22 @@ def _wrap_deg(a: np.ndarray) -> np.ndarray:
     return (a + 180.0) % 360.0 - 180.0
 
 
+def _first_collision(run: RunRecord) -> tuple[str, float] | None:
+    """The obstacle the own ship first collided with (hulls touching, as in the core metrics) and when."""
+    from usvlab.engine import obstacle_column
+
+    t = run.trajectory["t"].to_numpy()
+    first: tuple[str, float] | None = None
+    for o in run.scenario.obstacles:
+        dist = run.trajectory[obstacle_column(o.name, "distance")].to_numpy()
+        touching = dist < 0.5 * (run.scenario.own_ship.length + o.length)
+        if touching.any():
+            k = int(np.argmax(touching))
+            if first is None or t[k] < first[1]:
+                first = (o.name, float(t[k]))
+    return first
+
+
 class ColregCompliance(Metric):
     """Per obstacle: encounter, role, action, passing side and a score per COLREG rule (8, 13-17)."""
 
@@ -91,8 +112,10 @@ class ColregCompliance(Metric):
         "give_way_starboard": "every give-way action (head-on, crossing) was to starboard",
         "stand_on_kept": "every stand-on vessel role kept course and speed while it should",
         "colregs": "per obstacle: type, role, action time/range/TCPA, turns, passing side, scores (JSON)",
+        "colreg_void": "why every score is 0 (a collision), None otherwise",
     }
     column_types: ClassVar[dict[str, str]] = {
+        "colreg_void": "text",
         "encounter": "text",
         "give_way_starboard": "bool",
         "stand_on_kept": "bool",
@@ -138,6 +161,20 @@ class ColregCompliance(Metric):
         so = [e["kept_course_and_speed"] for e in risky.values() if e["role"] in ("stand_on", "overtaken")]
         out["give_way_starboard"] = bool(all(x == 1.0 for x in gw)) if gw else None
         out["stand_on_kept"] = bool(all(x == 1.0 for x in so)) if so else None
+        out["colreg_void"] = None
+        hit = _first_collision(run)
+        if hit is not None:  # no rule is kept by a vessel that collides: every score is 0 and says why
+            name, t_hit = hit
+            out["colreg_void"] = f"collision with {name} at {t_hit:.1f} s: every rule scored 0"
+            out["colreg_score"] = 0.0
+            for r in RULES:  # the rules that applied (all of them if no risk was ever seen)
+                if out[f"colreg_{r}"] is not None or not risky:
+                    out[f"colreg_{r}"] = 0.0
+            for e in per.values():
+                e["void"] = out["colreg_void"]
+                if "scores" in e:
+                    e["scores"] = dict.fromkeys(e["scores"], 0.0)
+                    e["score"] = 0.0
         out["colregs"] = json.loads(json.dumps(per))  # plain JSON types
         return out
 

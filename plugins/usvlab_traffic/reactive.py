@@ -32,6 +32,7 @@ class ReactiveTraffic(TrafficModel):
     """Obstacles that avoid collisions themselves (see the module docstring)."""
 
     kind: ClassVar[str] = "reactive"
+    uses_waypoints: ClassVar[bool] = True
     nested_components: ClassVar[dict[str, str]] = {
         "plant": "plant",
         "controller": "controller",
