@@ -117,3 +117,24 @@ def test_plugins_json_lists_components_with_params(usvlab_cmd):
     assert ilos["package"] == "usvlab-ilos"
     assert set(data) == {"plant", "traffic", "guidance", "avoidance", "controller", "metric", "generator", "executor"}
     assert {c["kind"] for c in data["executor"]} == {"local", "dask"}
+
+
+def test_listings_read_as_a_newcomer_expects(usvlab_cmd, tmp_path):
+    rows = usv(usvlab_cmd, "templates").stdout.splitlines()
+    assert len(rows) > 20 and len({r.index(" /") for r in rows}) == 1  # the paths start in one column
+    helptext = usv(usvlab_cmd, "generate", "--help").stdout
+    assert "route_length" in helptext and "types" in helptext and "random_encounters" in helptext
+    (tmp_path / "my_gen_plugin.py").write_text(
+        "from usvlab import hookimpl\nfrom usvlab.extensions import Metric\n\n"
+        "class M(Metric):\n    '''One line.\n\n    More.'''\n    kind = 'my_m'\n    columns = {'x': 'x'}\n"
+        "    def compute(self, run):\n        return {'x': 1.0}\n\n"
+        "@hookimpl\ndef usvlab_register_metrics(register):\n    register(M)\n"
+    )
+    import os
+
+    env = {**os.environ, "USVLAB_PLUGINS": "my_gen_plugin", "PYTHONPATH": str(tmp_path)}
+    p = subprocess.run([*usvlab_cmd, "plugins", "--json"], capture_output=True, text=True, env=env, timeout=120)
+    (mine,) = [c for c in json.loads(p.stdout)["components"]["metric"] if c["kind"] == "my_m"]
+    assert mine["package"] == "my_gen_plugin (USVLAB_PLUGINS)" and mine["doc"] == "One line."
+    colreg = [c for c in json.loads(p.stdout)["components"]["generator"] if c["kind"] == "colreg"][0]
+    assert colreg["doc"].endswith("one target or a mix.")  # the whole first paragraph, not its first line

@@ -106,3 +106,51 @@ def test_policy_without_a_declared_passive_mode_is_caught():
     problems = check_component(make_registry([CruiserPlugin()]), "avoidance", "cruiser")
     assert any("passive_modes" in p and "'cruise'" in p for p in problems)
     assert any("with no obstacle the mode must be passive" in p for p in problems)
+
+
+
+
+def _heavy_fossen():
+    from usvlab_fossen import Fossen3DOF
+
+    class Heavy(Fossen3DOF):
+        """A Fossen plant whose surge damping is doubled by overriding nu_dot (test component)."""
+
+        kind = "heavy_fossen"
+
+        def nu_dot(self, eta, nu, tau):
+            out = np.array(super().nu_dot(eta, nu, tau))
+            out[..., 0] -= 2e-2 * np.asarray(nu)[..., 0]
+            return out
+
+    return Heavy
+
+
+class CarelessRollouts:
+    """Offers the compiled Fossen + PD rollout for any Fossen subclass: it would ignore the override."""
+
+    @usvlab.hookimpl
+    def usvlab_closed_loop_rollout(self, plant, controller, integrator):
+        from usvlab_fossen import Fossen3DOF
+        from usvlab_pd import PD
+        from usvlab_pd.rollout import FossenPDRollout
+
+        if isinstance(plant, Fossen3DOF) and type(controller) is PD and integrator == "semi_implicit_euler":
+            return FossenPDRollout(plant, controller)
+        return None
+
+
+def test_a_compiled_rollout_that_ignores_a_plant_override_is_flagged():
+    heavy = _heavy_fossen()
+
+    class Plugin:
+        @usvlab.hookimpl
+        def usvlab_register_plants(self, register):
+            register(heavy)
+
+    honest = make_registry([Plugin()])
+    assert [p for p in check_component(honest, "plant", "heavy_fossen") if "rollout" in p] == []  # the reference is used
+    careless = make_registry([Plugin(), CarelessRollouts()])
+    problems = [p for p in check_component(careless, "plant", "heavy_fossen") if "compiled rollout" in p]
+    assert len(problems) == 1 and "Heavy" in problems[0] and "semi_implicit_euler" in problems[0]
+    assert check_component(careless, "plant", "fossen3dof") == []  # the exact class: the kernel is right

@@ -66,6 +66,8 @@ def handle_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
             _fail(str(exc), 4)
         except UsvlabError as exc:
             _fail(str(exc), 2)
+        except BrokenPipeError:  # the reader of our output went away (``usvlab plugins | head``): click ends quietly
+            raise
         except OSError as exc:  # unwritable output folder, a file where a folder should be, full disk
             where = f" ({exc.filename})" if exc.filename else ""
             _fail(f"cannot write the outputs: {exc.strerror or exc}{where}", 4)
@@ -198,8 +200,10 @@ def templates() -> None:
     """List the bundled scenario templates."""
     from .templates import list_templates
 
-    for name, path in list_templates().items():
-        typer.echo(f"{name:28s} {path}")
+    found = list_templates()
+    width = max((len(n) for n in found), default=0)
+    for name, path in found.items():
+        typer.echo(f"{name:{width}s}  {path}")
 
 
 #: Exit code of a multi-run command some of whose runs failed (the others' outputs are written).
@@ -606,11 +610,29 @@ def _terminate(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt  # SIGTERM stops a command the way Ctrl-C does: cleanly, keeping what finished
 
 
+def _generator_epilog() -> str:
+    """The parameters of every registered generator, for ``usvlab generate --help``."""
+    from .reference import component_table
+    from .registry import default_registry
+
+    lines = ["Generators and their parameters (--set NAME=VALUE):", ""]
+    for c in component_table(default_registry(), ["generator"])["generator"]:
+        lines.append(f"{c['kind']}: {c['doc']}")
+        lines += [f"  {p['name']} ({p['type']}, default {p['default']!r}): {p['description']}" for p in c["params"]]
+        lines.append("")
+    return "\n\n".join(lines)
+
+
 def main() -> None:
     """Console-script entry point."""
     import signal
+    import sys
 
     signal.signal(signal.SIGTERM, _terminate)
+    if sys.argv[1:2] == ["generate"] and ("--help" in sys.argv or "-h" in sys.argv):
+        for command in app.registered_commands:
+            if command.callback is not None and command.callback.__name__ == "generate":
+                command.epilog = _generator_epilog()
     app()
 
 

@@ -192,8 +192,46 @@ def check_component(registry: Registry, family: str, kind: str) -> Problems:
         problems += check(obj, np.random.default_rng(0), registry)
     except Exception as exc:
         problems.append(f"interface call failed: {type(exc).__name__}: {exc}")
+    if family in ("plant", "controller"):
+        problems += check_compiled_rollouts(registry, family, kind)
     if family in FAMILIES:
         problems += _check_closed_loop(registry, family, kind)
+    return problems
+
+
+def check_compiled_rollouts(registry: Registry, family: str, kind: str) -> Problems:
+    """A compiled closed-loop rollout a plugin offers for this plant (or controller), with the default
+    controller (or plant), must agree with :class:`usvlab.rollout.ReferenceRollout`, which goes through
+    the components' own methods: a compiled kernel that would ignore a subclass's override of
+    ``nu_dot``, ``eta_dot`` or ``control`` is caught here, for every integrator.
+    """
+    from .integrators import INTEGRATORS
+    from .rollout import ReferenceRollout
+
+    plant = registry.build(PlantModel, kind if family == "plant" else FAMILIES["plant"].default)
+    controller = registry.build(Controller, kind if family == "controller" else FAMILIES["controller"].default)
+    controller.bind(plant)
+    rng = np.random.default_rng(1)
+    eta0, nu0 = np.array([0.0, 0.0, 0.2]), np.array([3.0, 0.1, 0.0])
+    speeds, headings = rng.uniform(0.0, 6.0, 12), rng.uniform(-1.5, 1.5, 12)
+    problems: Problems = []
+    for name, integrator in INTEGRATORS.items():
+        fast = registry.closed_loop_rollout(plant, controller, name)
+        if fast is None:
+            continue
+
+        def integrate(eta: Any, nu: Any, tau: Any, dt: float, integrator: Any = integrator) -> Any:
+            return integrator(plant, eta, nu, tau, dt)
+
+        a = fast(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200)
+        b = ReferenceRollout(controller, integrate)(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200)
+        err = max(float(np.max(np.abs(np.asarray(x) - np.asarray(y)))) for x, y in ((a.t, b.t), (a.eta, b.eta), (a.nu, b.nu)))
+        if not err <= 1e-6:
+            problems.append(
+                f"the compiled rollout offered for plant {type(plant).__name__} with controller {type(controller).__name__} "
+                f"and integrator {name!r} ({type(fast).__name__}) disagrees with the reference rollout by {err:.3g}: "
+                "it ignores what these components compute (an overridden method?); offer it only for the exact classes"
+            )
     return problems
 
 

@@ -22,6 +22,12 @@ def param_rows(cls: type[Component]) -> list[dict[str, Any]]:
     return rows
 
 
+def summary(doc: str | None) -> str:
+    """The first paragraph of a docstring, on one line."""
+    first = (doc or "").strip().split("\n\n", 1)[0]
+    return " ".join(first.split())
+
+
 def component_table(registry: Registry, families: Sequence[str] | None = None) -> dict[str, list[dict[str, Any]]]:
     """Every registered component of ``families`` (default all): kind, class, package, parameters, schema."""
     chosen = list(families) if families else list(ALL_FAMILIES)
@@ -36,7 +42,7 @@ def component_table(registry: Registry, families: Sequence[str] | None = None) -
                 "plugin": info.plugin,
                 "package": info.package,
                 "version": info.version,
-                "doc": (info.cls.__doc__ or "").strip().splitlines()[0] if info.cls.__doc__ else "",
+                "doc": summary(info.cls.__doc__),
                 "params": param_rows(info.cls),
                 "schema": info.params_schema,
             }

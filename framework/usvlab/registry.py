@@ -309,7 +309,8 @@ def make_registry(plugins: Iterable[Any] = (), *, autoload: bool | None = None, 
         except Exception as exc:
             loader.fail(mod, mod.split(".")[0], f"{type(exc).__name__}: {exc}")
             continue
-        loader.add(obj, mod, None, None, strict=False)
+        # a module named by the variable is no distribution's: say where it came from
+        loader.add(obj, mod, f"{mod} (USVLAB_PLUGINS)", str(getattr(obj, "__version__", "unversioned")), strict=False)
     for plugin in plugins:
         if not pm.is_registered(plugin):
             loader.add(plugin, None, None, None, strict=True)
