@@ -136,5 +136,5 @@ def test_listings_read_as_a_newcomer_expects(usvlab_cmd, tmp_path):
     p = subprocess.run([*usvlab_cmd, "plugins", "--json"], capture_output=True, text=True, env=env, timeout=120)
     (mine,) = [c for c in json.loads(p.stdout)["components"]["metric"] if c["kind"] == "my_m"]
     assert mine["package"] == "my_gen_plugin (USVLAB_PLUGINS)" and mine["doc"] == "One line."
-    colreg = [c for c in json.loads(p.stdout)["components"]["generator"] if c["kind"] == "colreg"][0]
+    colreg = next(c for c in json.loads(p.stdout)["components"]["generator"] if c["kind"] == "colreg")
     assert colreg["doc"].endswith("one target or a mix.")  # the whole first paragraph, not its first line
