@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= runs/paper
 
-.PHONY: setup demo test test-fast lint docs bench bench-large figures clean
+.PHONY: setup demo test test-fast lint docs docs-reference bench bench-large figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ lint: setup
 
 docs: setup
 	$(BIN)/mkdocs build --strict --quiet --site-dir site
+
+# Regenerate the reference sections committed in docs/ (schema, components, CLI, API, example
+# files) from the code; tests/test_docs.py fails while they are stale.
+docs-reference: setup
+	$(BIN)/python -m usvlab.docgen
 
 # The hypothesis profile "ci" is derandomised: the same examples on every run.
 test: setup $(VENV)/.installed-example lint docs
