@@ -9,8 +9,8 @@ import pytest
 
 import usvlab
 from usvlab.api import compare
-from usvlab.batch import markdown_table, metrics_frame
 from usvlab.config import load_scenario
+from usvlab.tables import markdown_table, metrics_frame
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -139,7 +139,7 @@ def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(
     import yaml
 
     from usvlab.api import sweep
-    from usvlab.batch import parse_vary
+    from usvlab.study import parse_vary
 
     sc = load_scenario(HEAD_ON, ["duration=30"])
     vary = ["components.avoidance.params.obstacle_domain_radius=12,13", "components.avoidance.params.gamma=20,40"]

@@ -236,7 +236,7 @@ def test_report_builds_from_a_small_batch(usvlab_cmd, suite, tmp_path):
     assert r.returncode == 0, r.stderr
     html = (store / "report.html").read_text()
     md = (store / "report.md").read_text()
-    assert html.count("data:image/png;base64,") == 2  # distributions and the worst runs, embedded
+    assert html.count("data:image/png;base64,") == 3  # distributions, outcome vs initial geometry, worst runs: embedded
     assert "Wilcoxon signed-rank" in html and "McNemar exact" in html
     for section in ("## By policy", "## By policy and encounter type", "## Paired comparisons against `pvo`"):
         assert section in md

@@ -90,13 +90,14 @@ def test_bad_generator_parameters_name_the_field(shared_registry):
 
 
 def test_random_encounters_generator_is_the_monte_carlo_sampler(shared_registry):
-    from usvlab.montecarlo import MonteCarloSpec, base_scenario, make_samples
+    from usvlab.montecarlo import MonteCarloSpec, samples
 
     gen = shared_registry.build(ScenarioGenerator, "random_encounters", {})
     got = gen.generate(3, 2026, shared_registry)
     spec = MonteCarloSpec(name="random_encounters", base="paper/head_on", runs=3, seed=2026, overrides=list(gen.params.overrides))
-    want = make_samples(spec, base_scenario(spec, registry=shared_registry), shared_registry)
+    want = samples(spec, shared_registry)
     assert [s.model_dump() for s in got] == [s.model_dump() for s in want]
+    assert len({s.obstacles[0].position[0] for s in got}) == 3  # three different draws
 
 
 def test_generate_command_writes_the_same_files_for_the_same_seed(usvlab_cmd, tmp_path):

@@ -10,13 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from usvlab.config import load_scenario
 from usvlab.cpa import cpa
 from usvlab.errors import ConfigError
 from usvlab.kinematics import course_velocity
-from usvlab.montecarlo import MonteCarloSpec, base_scenario, load_spec, run_batch, sample_obstacles
+from usvlab.montecarlo import MonteCarloSpec, load_spec, run_batch, samples
 from usvlab.registry import make_registry
-from usvlab.report import wilson as _wilson
-from usvlab.templates import list_templates
+from usvlab.stats import wilson as _wilson
+from usvlab.templates import list_templates, template_path
+from usvlab_generators import ObstacleDistribution, sample_obstacles
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -37,7 +39,7 @@ def test_bad_spec_names_file_and_field(tmp_path):
     p = tmp_path / "mc.yaml"
     p.write_text("name: x\nbase: paper/head_on\nobstacles: {speed: [5, 1], cuont: 2}\n")
     with pytest.raises(ConfigError) as ei:
-        load_spec(p)
+        samples(load_spec(p), make_registry(), source=str(p))  # the generator validates the distribution
     fields = dict(ei.value.problems)
     assert str(p) in str(ei.value)
     assert "did you mean 'count'" in fields["obstacles.cuont"]
@@ -46,27 +48,26 @@ def test_bad_spec_names_file_and_field(tmp_path):
 @given(seed=st.integers(0, 2**31), i=st.integers(0, 500))
 @settings(max_examples=30)
 def test_obstacles_are_on_collision_courses_with_the_nominal_own_ship(seed, i):
-    sp = spec(seed=seed)
-    base = base_scenario(sp)
+    dist = ObstacleDistribution()
+    base = load_scenario(template_path("paper/head_on"))
     own = base.own_ship
     v_own = course_velocity(own.cruise_speed, own.heading)
-    obs = sample_obstacles(sp, base, i)
-    assert sp.obstacles.count[0] <= len(obs) <= sp.obstacles.count[1]
+    obs = sample_obstacles(dist, base, seed, i)
+    assert dist.count[0] <= len(obs) <= dist.count[1]
     for o in obs:
         v = course_velocity(o["speed"], o["heading"])
         t, d = cpa(np.array(own.position), v_own, np.array(o["position"]), v)
         # the meeting point is within miss_distance of the nominal own ship at t_enc (its CPA is at least as close)
-        assert d <= sp.obstacles.miss_distance + 1e-6
+        assert d <= dist.miss_distance + 1e-6
         assert t >= 0.0
         assert math.hypot(o["position"][0] - own.position[0], o["position"][1] - own.position[1]) >= 60.0
         assert 1.0 <= o["speed"] <= 5.0
 
 
 def test_sampling_is_reproducible_and_independent_of_the_batch_size():
-    a, b = spec(runs=3), spec(runs=50)
-    base = base_scenario(a)
-    assert sample_obstacles(a, base, 2) == sample_obstacles(b, base, 2)
-    assert sample_obstacles(a, base, 2) != sample_obstacles(spec(seed=8), base, 2)
+    reg = make_registry()
+    a, b, c = samples(spec(runs=3), reg), samples(spec(runs=5), reg), samples(spec(seed=8), reg)
+    assert a[2].model_dump() == b[2].model_dump() and a[2].obstacles != c[2].obstacles
 
 
 def test_wilson_interval():

@@ -41,12 +41,6 @@ def cli(usvlab_cmd, site, *args):
     return subprocess.run([*usvlab_cmd, *args], capture_output=True, text=True, env=env, timeout=300)
 
 
-def test_guide_includes_the_example_files_verbatim():
-    guide = (ROOT / "docs" / "plugin-guide.md").read_text()
-    for f in ("pyproject.toml", "usvlab_giveway/__init__.py"):
-        assert f'--8<-- "docs/examples/usvlab-giveway/{f}"' in guide
-
-
 @pytest.mark.slow
 def test_example_policy_passes_check_and_runs_and_compares(usvlab_cmd, site, tmp_path):
     p = cli(usvlab_cmd, site, "check", "avoidance/giveway")

@@ -14,15 +14,8 @@ from typing import Any
 
 import pandas as pd
 
-from .batch import (
-    Outcome,
-    default_workers,
-    metrics_frame,
-    parse_vary,
-    write_tables,
-)
-from .batch import compare as compare_batch
-from .batch import sweep as sweep_batch
+from . import study
+from .batch import Outcome, default_workers
 from .config import (
     Scenario,
     apply_overrides,
@@ -37,6 +30,8 @@ from .errors import UsvlabError
 from .metrics import Metrics, compute_metrics
 from .registry import Registry, default_registry
 from .storage import atomic_path, atomic_write_json, folder_lock, replaced_folder
+from .study import StudyResult, parse_vary, previous_invocations, run_study
+from .tables import metrics_frame
 
 #: The paper's scenarios in its order (Tables 3-4).
 PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
@@ -198,6 +193,7 @@ def compare(
     workers: int | None = None,
     figures: bool = True,
     policy_overrides: Mapping[str, Sequence[str]] | None = None,
+    progress: Any = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """The same scenario with each policy or named variant (:func:`usvlab.variants.parse_variants`): each
     run's outputs, ``metrics.md``/``.csv`` and overlaid figures."""
@@ -206,7 +202,7 @@ def compare(
     registry = _registry(registry)
     variants = parse_variants(policies, registry)
     with folder_lock(out_dir):
-        return compare_batch(
+        return study.compare(
             scenario,
             variants,
             Path(out_dir),
@@ -214,6 +210,7 @@ def compare(
             workers=workers or default_workers(),
             figures=figures,
             policy_overrides=policy_overrides,
+            progress=progress,
         )
 
 
@@ -231,7 +228,7 @@ def sweep(
     registry = _registry(registry)
     policies, axes = check_policies(policies, registry), parse_vary(vary)
     with folder_lock(out_dir):
-        return sweep_batch(
+        return study.sweep(
             scenario, policies, axes, Path(out_dir), registry=registry, workers=workers or default_workers(), figures=figures
         )
 
@@ -244,6 +241,7 @@ def paper(
     registry: Registry | None = None,
     workers: int | None = None,
     figures: bool = True,
+    progress: Any = None,
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table.
 
@@ -267,19 +265,13 @@ def paper(
     if reading not in (*READINGS, "both"):
         raise UsvlabError(f"reading must be one of ned, enu, both (got {reading!r})")
     folders = list(READINGS.values()) if reading == "both" else [READINGS[reading]]
-    policies = check_policies(policies, registry)
+    names = [f"{folder}/{name}" for folder in folders for name in PAPER_ORDER]
+    scenarios = [load_scenario(template_path(n), registry=registry) for n in names]
     out = Path(out_dir)
-    frames, outcomes = [], []
-    try:
-        for folder in folders:
-            for name in PAPER_ORDER:
-                sc = load_scenario(template_path(f"{folder}/{name}"), registry=registry)
-                o, frame = compare(sc, policies, out / sc.name, registry=registry, workers=workers, figures=figures)
-                frames.append(frame)
-                outcomes += o
-    finally:  # also when interrupted: the summary of what finished
-        summary = pd.concat(frames, ignore_index=True) if frames else metrics_frame([])
-        write_tables(summary, out, "summary")
+    with folder_lock(out):
+        outcomes, summary = study.paper(
+            scenarios, policies, out, registry=registry, workers=workers or default_workers(), figures=figures, progress=progress
+        )
     return outcomes, summary
 
 
@@ -309,6 +301,7 @@ def montecarlo(
             figures=figures,
             relative_to=Path(spec_path).parent,
             progress=progress,
+            source=str(spec_path),
         )
     return outcomes, summary, out
 
@@ -402,21 +395,8 @@ def summarise_ablation(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-@dataclass
-class BatchResult:
-    """What :func:`batch` did: every run's outcome, the store's table, and the counts."""
-
-    outcomes: list[Outcome]
-    results: pd.DataFrame
-    out_dir: Path
-    skipped: int
-    store_seconds: float
-    reconciled: str = ""
-
-    @property
-    def failed(self) -> list[Outcome]:
-        """The runs that failed in this invocation or earlier ones kept in the store."""
-        return [o for o in self.outcomes if not o.ok]
+#: What :func:`batch` returns (the study pipeline's result).
+BatchResult = StudyResult
 
 
 def batch(
@@ -459,17 +439,12 @@ def batch(
         Wall-clock seconds one run may take (default :data:`usvlab.batch.DEFAULT_RUN_TIMEOUT`;
         ``0``: no limit).
     """
-    import platform
-    from datetime import UTC, datetime
-
     from pydantic import ValidationError
 
-    from . import __version__
-    from .batch import DEFAULT_RUN_TIMEOUT, build_jobs, execute, metric_plugins
+    from .batch import DEFAULT_RUN_TIMEOUT, build_jobs, metric_plugins
     from .config import validation_problems
     from .errors import ConfigError
     from .extensions import Executor
-    from .store import ResultStore, StoreError
     from .suite import expand
     from .variants import parse_variants
 
@@ -484,78 +459,35 @@ def batch(
         ex = registry.build(Executor, executor, {k: v for k, v in params.items() if k in cls.Params.model_fields})
     except ValidationError as exc:
         raise ConfigError(f"the {executor} executor's parameters", validation_problems(exc, cls.Params)) from None
-    chosen = metric_plugins(registry, metrics)
+    metric_plugins(registry, metrics)  # bad metric names or parameters stop the batch before anything is written
     scenarios = expand(sources, registry)
     if not scenarios:
         raise UsvlabError("the suites hold no scenarios")
-    runs_dir = out if (keep_runs or figures) else None
-    meta_path = out / "batch.json"
-    previous = _invocations(meta_path) if resume else []
-    tags = {"invocation": len(previous) + 1}
-    jobs = build_jobs(scenarios, variants, registry, overrides=overrides, store_dir=runs_dir, tags=tags)
-    timeout = DEFAULT_RUN_TIMEOUT if run_timeout is None else (run_timeout or None)
+    n_before = len(previous_invocations(out)) if resume else 0
+    jobs = build_jobs(
+        scenarios,
+        variants,
+        registry,
+        overrides=overrides,
+        store_dir=out if (keep_runs or figures) else None,
+        tags={"invocation": n_before + 1},
+    )
     with folder_lock(out):
-        store = ResultStore(out, resume=resume, overwrite=overwrite)
-        stored = store.variant_records()
-        for v in variants:
-            if v.label in stored and stored[v.label][0] != v.hash:
-                raise StoreError(
-                    f"the label {v.label!r} is in the store {out} as {stored[v.label][1]}, and now stands for "
-                    f"{v.describe()}: give the new variant another label, or start the store again with --overwrite"
-                )
-        reconciled = store.reconcile([j.ident_row() for j in jobs], {s for s, _ in scenarios}) if resume else None
-        done = store.done() if resume else set()
-        skipped = sum(j.key in done for j in jobs)
-        invocation = {
-            "invocation": len(previous) + 1,
-            "started": datetime.now(UTC).isoformat(timespec="seconds"),
-            "sources": [str(s) for s in sources],
-            "variants": {v.label: {"kind": v.kind, "params": dict(v.params), "hash": v.hash} for v in variants},
-            "policies": [v.label for v in variants],
-            "overrides": list(overrides),
-            "metrics": {m.kind: m.params.model_dump(mode="json") for m in chosen},
-            "executor": ex.describe(),
-            "run_timeout": timeout,
-            "runs": len(jobs),
-            "skipped": skipped,
-            "scenarios": len(scenarios),
-            "reconciled": reconciled.summary() if reconciled else "",
-            "usvlab": __version__,
-            "python": platform.python_version(),
-        }
-        # the latest invocation's fields stay at the top level, where readers of earlier stores look
-        atomic_write_json(meta_path, {**invocation, "invocations": [*previous, invocation]})
-        outcomes = execute(
+        return run_study(
             jobs,
+            out,
             registry,
+            variants=variants,
+            suites={s for s, _ in scenarios},
+            resume=resume,
+            overwrite=overwrite,
             executor=ex,
             figures=figures,
-            metrics=chosen,
-            store=store,
-            skip=done,
+            metrics=metrics,
             progress=progress,
-            timeout=timeout,
+            timeout=DEFAULT_RUN_TIMEOUT if run_timeout is None else (run_timeout or None),
+            record={"sources": [str(s) for s in sources], "overrides": list(overrides), "scenarios": len(scenarios)},
         )
-        summary = reconciled.summary() if reconciled else ""
-        return BatchResult(outcomes, store.frame(), out, skipped, store.flush_seconds, summary)
-
-
-def _invocations(meta_path: Path) -> list[dict[str, Any]]:
-    """The invocations recorded in a store's ``batch.json`` (one for a store of an earlier version)."""
-    import json
-
-    if not meta_path.is_file():
-        return []
-    try:
-        data = json.loads(meta_path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return []
-    if not isinstance(data, dict):
-        return []
-    runs = data.get("invocations")
-    if isinstance(runs, list):
-        return [r for r in runs if isinstance(r, dict)]
-    return [data]
 
 
 def generate(

@@ -17,13 +17,10 @@ executor at once, keep every finished row and raise :class:`Interrupted`.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import hashlib
 import inspect
-import itertools
 import json
-import math
 import os
 import time
 import traceback
@@ -32,37 +29,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
-from .config import MAX_NAME_LENGTH, Scenario, apply_overrides, folder_label, load_yaml, resolve_scenario, switch_component
+from .config import Scenario, apply_overrides, resolve_scenario, switch_component
 from .errors import ConfigError, UsvlabError
 from .extensions import Executor, Metric, TaskFailed
 from .registry import Registry
-from .storage import atomic_path, atomic_write_text, child_path, replaced_folder
-from .variants import Variant, parse_variants
+from .storage import atomic_write_text, child_path, replaced_folder
+from .tables import one_line
+from .variants import Variant
 
 if TYPE_CHECKING:  # pragma: no cover
     from .store import ResultStore
-
-#: Columns of the Markdown comparison table, in order (``metrics.csv`` holds every metric).
-TABLE_COLUMNS = [
-    ("scenario", "scenario"),
-    ("avoidance", "policy"),
-    ("status", "status"),
-    ("min_distance", "min dist [m]"),
-    ("safety_violated", "d_min violated"),
-    ("collided", "collided"),
-    ("avoidance_onset_time", "onset [s]"),
-    ("time_in_avoidance", "avoiding [s]"),
-    ("course_alterations", "alterations"),
-    ("small_alterations", "small"),
-    ("course_total_variation", "course TV [rad]"),
-    ("max_cross_track_error", "max abs(y_e) [m]"),
-    ("final_cross_track_error", "final abs(y_e) [m]"),
-    ("time_to_goal", "goal [s]"),
-    ("path_length", "path [m]"),
-]
-
 
 def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
     """A stable key of a resolved scenario: SHA-256 of its canonical JSON (without the top-level
@@ -466,234 +442,9 @@ def build_jobs(
     return jobs
 
 
-def _job(name: str, avoidance: str, out_dir: Path, build: Callable[[], Scenario]) -> Job:
+def lazy_job(name: str, avoidance: str, out_dir: Path, build: Callable[[], Scenario]) -> Job:
     """A job built now, or one that fails with the reason it cannot be built (a sweep's combination)."""
     try:
         return Job(name, avoidance, out_dir, scenario=build())
     except UsvlabError as exc:
         return Job(name, avoidance, out_dir, error=str(exc))
-
-
-def run_policies(
-    scenario: Scenario,
-    policies: Sequence[str | Variant],
-    out_dir: Path,
-    *,
-    registry: Registry,
-    workers: int = 1,
-    figures: bool = True,
-    policy_overrides: Mapping[str, Sequence[str]] | None = None,
-) -> list[Outcome]:
-    """Run ``scenario`` once per avoidance policy or variant, outputs in ``out_dir/<label>``.
-
-    The scenario's own avoidance parameters are kept for the policy it names; the others
-    start from their defaults.  ``policy_overrides`` maps a label to extra ``dotted=value``
-    overrides.
-    """
-    from .store import ResultStore
-
-    variants = parse_variants(list(policies), registry)
-    jobs: list[Job] = []
-    for v in variants:
-        jobs += build_jobs([("", scenario)], [v], registry, overrides=(policy_overrides or {}).get(v.label, ()))
-    jobs = [dataclasses.replace(j, out_dir=child_path(out_dir, j.avoidance), root=Path(out_dir)) for j in jobs]
-    return execute(jobs, registry, workers=workers, figures=figures, store=ResultStore(out_dir, overwrite=True))
-
-
-def one_line(message: str, limit: int = 200) -> str:
-    """A message folded to one line for a table cell (the full text is in the run's error.txt)."""
-    text = " ".join(message.split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def metrics_frame(outcomes: Sequence[Outcome]) -> pd.DataFrame:
-    """One row per run with every metric (per-obstacle distances as ``min_distance.<name>``, other
-    mappings as JSON text)."""
-    from .store import cell
-
-    rows = []
-    for o in outcomes:
-        row: dict[str, Any] = {"scenario": o.scenario, "avoidance": o.avoidance}
-        if o.metrics is None:
-            row["status"] = "failed: " + one_line(o.error or "")
-        else:
-            row["status"] = "ok"
-            for k, v in o.metrics.items():
-                if k == "min_distance_by_obstacle" and isinstance(v, Mapping):
-                    row.update({f"min_distance.{n}": d for n, d in v.items()})
-                elif k not in ("scenario", "avoidance", "status"):
-                    row[k] = cell(v)
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def markdown_table(frame: pd.DataFrame) -> str:
-    """The comparison table of :data:`TABLE_COLUMNS` as Markdown."""
-    cols = [c for c, _ in TABLE_COLUMNS if c in frame.columns]
-    return markdown_table_of(frame[cols], dict(TABLE_COLUMNS))
-
-
-def write_tables(frame: pd.DataFrame, out_dir: Path, stem: str = "metrics") -> tuple[Path, Path]:
-    """``<stem>.csv`` (every metric) and ``<stem>.md`` (the comparison table), atomically."""
-    out_dir = Path(out_dir)
-    with atomic_path(out_dir / f"{stem}.csv") as tmp:
-        frame.to_csv(tmp, index=False)
-    md = atomic_write_text(out_dir / f"{stem}.md", markdown_table(frame))
-    return out_dir / f"{stem}.csv", md
-
-
-def compare(
-    scenario: Scenario,
-    policies: Sequence[str | Variant],
-    out_dir: Path,
-    *,
-    registry: Registry,
-    workers: int = 1,
-    figures: bool = True,
-    policy_overrides: Mapping[str, Sequence[str]] | None = None,
-) -> tuple[list[Outcome], pd.DataFrame]:
-    """Run the policies, write every run, the comparison tables (``metrics.csv``/``.md``, and the result
-    store's ``results.parquet``) and the overlaid figures."""
-    out_dir = Path(out_dir)
-    try:
-        outcomes = run_policies(
-            scenario, policies, out_dir, registry=registry, workers=workers, figures=figures, policy_overrides=policy_overrides
-        )
-    except Interrupted as exc:  # keep the table of what finished
-        write_tables(metrics_frame(exc.outcomes), out_dir)
-        raise
-    frame = metrics_frame(outcomes)
-    write_tables(frame, out_dir)
-    ok = [o for o in outcomes if o.ok]
-    if figures and ok:
-        from .plotting import save_run_figures
-
-        runs = [(o.avoidance, pd.read_parquet(Path(str(o.out_dir)) / "trajectory.parquet")) for o in ok]
-        save_run_figures(runs, scenario, out_dir)
-    return outcomes, frame
-
-
-def parse_vary(items: Sequence[str]) -> list[tuple[str, list[Any]]]:
-    """``path=v1,v2,...`` items as ``(path, [values])``; values are YAML scalars."""
-    import yaml
-
-    out = []
-    for item in items:
-        if "=" not in item:
-            raise UsvlabError(f"--vary needs dotted.path=v1,v2,... (got {item!r})")
-        key, raw = item.split("=", 1)
-        try:
-            values = [load_yaml(v) for v in raw.split(",") if v.strip()]
-        except yaml.YAMLError as exc:
-            problem = getattr(exc, "problem", None) or str(exc)
-            raise UsvlabError(f"--vary {key}: cannot parse the values {raw[:60]!r}: {problem}") from None
-        if not values:
-            raise UsvlabError(f"--vary {key}: no values")
-        out.append((key.strip(), values))
-    return out
-
-
-def sweep(
-    scenario: Scenario,
-    policies: Sequence[str],
-    vary: Sequence[tuple[str, Sequence[Any]]],
-    out_dir: Path,
-    *,
-    registry: Registry,
-    workers: int = 1,
-    figures: bool = False,
-) -> tuple[list[Outcome], pd.DataFrame]:
-    """Every combination of the ``vary`` values (a Cartesian product) with every policy.
-
-    Writes each run to ``out_dir/<combination>/<policy>``, and ``sweep.csv`` / ``sweep.md``
-    with one row per run: the varied values, then the metrics.  A combination a policy cannot
-    take (an unknown parameter, an invalid value) fails that run with the reason; the others
-    go on.
-    """
-    out_dir = Path(out_dir)
-    keys = [k for k, _ in vary]
-    combos = list(itertools.product(*[v for _, v in vary])) or [()]
-    jobs, settings = [], []
-    policy_base = {pol: variant(scenario, registry, avoidance=pol) for pol in policies}
-    used: set[str] = set()
-    for combo in combos:
-        label = unique_label(
-            folder_label("_".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in zip(keys, combo)) or "base"), combo, used
-        )
-        overrides = [f"{k}={v}" for k, v in zip(keys, combo)]
-        for pol in policies:
-            base = policy_base[pol].model_dump(mode="json")
-            # a malformed path fails here for every combination alike: the whole sweep stops with it
-            data = apply_overrides(base, overrides)
-            jobs.append(
-                dataclasses.replace(
-                    _job(
-                        scenario.name,
-                        pol,
-                        out_dir / label / pol,
-                        functools.partial(resolve_scenario, data, source=f"{scenario.name} [{pol}]", registry=registry),
-                    ),
-                    tags={"variant": f"{pol}[{label}]", "avoidance": pol},
-                )
-            )
-            settings.append(dict(zip(keys, combo)))
-    try:
-        from .store import ResultStore
-
-        outcomes = execute(jobs, registry, workers=workers, figures=figures, store=ResultStore(out_dir, overwrite=True))
-    except Interrupted as exc:  # keep the table of what finished
-        _sweep_tables(exc.outcomes, keys, settings, out_dir)
-        raise
-    return outcomes, _sweep_tables(outcomes, keys, settings, out_dir)
-
-
-def unique_label(label: str, key: Any, used: set[str]) -> str:
-    """``label``, or ``label`` shortened with a hash of ``key`` if another combination has it already.
-
-    Free text becomes the same folder name in several ways (``x/y``, ``x_y``, ``x?y``; names cut at
-    the length limit); each run still gets its own folder.  Compared case-insensitively, as some
-    file systems do.
-    """
-    out = label
-    if out.lower() in used:
-        digest = hashlib.sha256(repr(key).encode()).hexdigest()[:8]
-        out = f"{label[: MAX_NAME_LENGTH - 9]}-{digest}"
-    used.add(out.lower())
-    return out
-
-
-def _sweep_tables(
-    outcomes: Sequence[Outcome], keys: Sequence[str], settings: Sequence[dict[str, Any]], out_dir: Path
-) -> pd.DataFrame:
-    """``sweep.csv`` and ``sweep.md`` of the outcomes."""
-    frame = metrics_frame(outcomes)
-    frame.insert(2, "setting", [Path(str(o.out_dir)).parent.name for o in outcomes])
-    for i, k in enumerate(keys):
-        frame.insert(3 + i, k, [s[k] for s in settings])
-    with atomic_path(out_dir / "sweep.csv") as tmp:
-        frame.to_csv(tmp, index=False)
-    view = frame.copy()
-    md_cols = ["avoidance", *keys, *[c for c, _ in TABLE_COLUMNS if c not in ("scenario", "avoidance")]]
-    names = dict(TABLE_COLUMNS) | {k: k.rsplit(".", 1)[-1] for k in keys}
-    view = view[[c for c in md_cols if c in view.columns]]
-    atomic_write_text(out_dir / "sweep.md", markdown_table_of(view, names))
-    return frame
-
-
-INTEGER_COLUMNS = {"course_alterations", "small_alterations"}
-
-
-def markdown_table_of(view: pd.DataFrame, names: dict[str, str]) -> str:
-    """``view`` as a Markdown table: floats with two decimals, booleans as yes/no, missing as '-'."""
-
-    def fmt(v: Any, integer: bool) -> Any:
-        if isinstance(v, float):
-            if math.isnan(v):
-                return "-"
-            return f"{v:.0f}" if integer else f"{v:.2f}"
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        return "-" if v is None else v
-
-    cells = pd.DataFrame({c: [fmt(v, c in INTEGER_COLUMNS) for v in view[c]] for c in view.columns})
-    return str(cells.rename(columns=names).to_markdown(index=False, disable_numparse=True)) + "\n"

@@ -223,7 +223,7 @@ def _finish(outcomes: Any, out: Path) -> None:
 
 
 def _print_outcomes(outcomes: Any, frame: Any, out: Path) -> None:
-    from .batch import markdown_table
+    from .tables import markdown_table
 
     typer.echo(markdown_table(frame))
     _finish(outcomes, out)
@@ -244,7 +244,8 @@ def compare_cmd(
 
     sc = api.load(scenario, set_ or [])
     out = out or Path("runs") / "compare" / sc.name
-    outcomes, frame = api.compare(sc, avoidance, out, workers=_workers(workers), figures=figures)
+    with BatchProgress("compare") as bar:
+        outcomes, frame = api.compare(sc, avoidance, out, workers=_workers(workers), figures=figures, progress=bar)
     _print_outcomes(outcomes, frame, out)
 
 
@@ -283,7 +284,10 @@ def paper(
     """Reproduce the paper: its four scenarios (Tables 3-4) with every policy, figures and one summary table."""
     from . import api
 
-    outcomes, frame = api.paper(out, policies=_policies(avoidance), reading=reading, workers=_workers(workers), figures=figures)
+    with BatchProgress("paper") as bar:
+        outcomes, frame = api.paper(
+            out, policies=avoidance, reading=reading, workers=_workers(workers), figures=figures, progress=bar
+        )
     _print_outcomes(outcomes, frame, out)
 
 

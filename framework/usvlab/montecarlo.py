@@ -1,17 +1,14 @@
 """Monte-Carlo batches of random encounters (``usvlab montecarlo``).
 
-A :class:`MonteCarloSpec` (YAML, validated by pydantic like a scenario) names a
-base scenario (own ship, route, components, engine and evaluation settings)
-and distributions for the obstacles.  Sample ``i`` is drawn from
-``numpy.random.default_rng([seed, i])``, so a batch is reproducible and a
-sample does not depend on how many others are drawn.  Every policy sees the
-same samples, which makes the comparison paired.
-
-Each obstacle is put on a collision course with the own ship's *nominal*
-motion (along the first leg at the cruise speed): it would pass the own
-ship's position at time ``t_enc`` at a distance ``|offset| <= miss_distance``,
-crossing from a course relative to the path drawn uniformly from
-``course_relative_deg``.
+A :class:`MonteCarloSpec` (YAML, validated by pydantic like a scenario) names a base scenario
+(own ship, route, components, engine and evaluation settings), the policies, and how the
+obstacles are drawn.  The samples are a suite of the scenario generator named in
+:data:`usvlab.defaults.MONTE_CARLO_GENERATOR` (the built-in ``random_encounters``: obstacles on
+collision courses with the own ship's nominal motion; its ``obstacles`` parameters are the spec's
+``obstacles``), drawn from the spec's seed: sample ``i`` from ``numpy.random.default_rng([seed,
+i])``, so a batch is reproducible and a sample does not depend on how many others are drawn.
+Every policy sees the same samples, which makes the comparison paired.  The runs go through the
+one study pipeline (:func:`usvlab.study.run_study`); this module writes the batch's summary.
 """
 
 from __future__ import annotations
@@ -23,61 +20,33 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from .batch import INTERRUPTED, Interrupted, Job, Outcome, execute, one_line, variant
+from .batch import INTERRUPTED, Interrupted, Outcome, build_jobs
 from .colregs import Encounter, classify
-from .config import MAX_SEED, Scenario, apply_overrides, load_scenario, read_config_file, safe_name
-from .errors import ConfigError, UsvlabError
-from .kinematics import course_velocity, wrap_angle
+from .config import MAX_SEED, Scenario, apply_overrides, read_config_file, safe_name
+from .defaults import DEFAULT_POLICIES, MONTE_CARLO_GENERATOR
+from .errors import ConfigError
+from .kinematics import course_velocity
 from .registry import Registry
 from .storage import atomic_path, atomic_write_text
-
-Range = tuple[float, float]
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+from .tables import one_line
 
 
-def _ordered(r: Range, what: str) -> Range:
-    if r[0] > r[1]:
-        raise ValueError(f"{what}: lower bound {r[0]} above upper bound {r[1]}")
-    return r
-
-
-class ObstacleDistribution(_Model):
-    """How the obstacles of one sample are drawn (uniform on each range)."""
-
-    count: tuple[int, int] = Field((1, 3), description="number of obstacles, inclusive range")
-    speed: Range = Field((1.0, 5.0), description="obstacle speed, m/s")
-    time_to_encounter: Range = Field((20.0, 40.0), description="time at which it would meet the nominal own ship, s")
-    miss_distance: float = Field(10.0, ge=0, description="largest offset of that meeting from the own ship, m")
-    course_relative_deg: Range = Field((-180.0, 180.0), description="obstacle course relative to the path, deg")
-    length: float = Field(8.0, gt=0, description="hull length, m")
-    min_start_distance: float = Field(60.0, gt=0, description="reject samples starting closer than this to the own ship, m")
-
-    @model_validator(mode="after")
-    def _ranges(self) -> ObstacleDistribution:
-        if self.count[0] < 1 or self.count[0] > self.count[1]:
-            raise ValueError("count must be an increasing range of at least 1")
-        for name in ("speed", "time_to_encounter", "course_relative_deg"):
-            _ordered(getattr(self, name), name)
-        if self.speed[0] <= 0:
-            raise ValueError("speed must be positive")
-        return self
-
-
-class MonteCarloSpec(_Model):
+class MonteCarloSpec(BaseModel):
     """A Monte-Carlo batch: base scenario, sample count, seed, policies, obstacle distribution."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     name: str = Field(description="batch name; becomes a folder name (one path component)")
     base: str = Field(description="template name (see 'usvlab templates') or scenario file the samples start from")
     runs: int = Field(100, ge=1, description="number of samples")
     seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the sample generator")
-    policies: list[str] = Field(default_factory=lambda: ["pvo", "vo", "sbg_srf"], min_length=1)
+    policies: list[str] = Field(default_factory=lambda: list(DEFAULT_POLICIES), min_length=1)
     overrides: list[str] = Field(default_factory=list, description="dotted=value overrides applied to the base")
-    obstacles: ObstacleDistribution = Field(default_factory=ObstacleDistribution)
+    obstacles: dict[str, Any] = Field(
+        default_factory=dict, description="how the obstacles are drawn: the generator's 'obstacles' parameters"
+    )
 
     @field_validator("name")
     @classmethod
@@ -98,66 +67,73 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> MonteCarloSpec
         raise ConfigError(str(path), validation_problems(exc, MonteCarloSpec)) from None
 
 
-def base_scenario(spec: MonteCarloSpec, relative_to: Path | None = None, *, registry: Registry | None = None) -> Scenario:
-    """The scenario the samples start from: a template name or a file (relative to ``relative_to``)."""
+def base_path(spec: MonteCarloSpec, relative_to: Path | None = None) -> str:
+    """The template or file the samples start from (a file relative to ``relative_to``), as the generator takes it."""
     from .templates import list_templates
 
-    templates = list_templates()
-    if spec.base in templates:
-        path = templates[spec.base]
-    else:
-        path = Path(spec.base)
-        if not path.is_absolute() and relative_to is not None and not path.exists():
-            path = relative_to / path
-    return load_scenario(path, spec.overrides, registry=registry)
+    if spec.base in list_templates():
+        return spec.base
+    path = Path(spec.base)
+    if not path.is_absolute() and relative_to is not None and not path.exists():
+        path = relative_to / path
+    return str(path)
 
 
-def sample_obstacles(spec: MonteCarloSpec, base: Scenario, i: int) -> list[dict[str, Any]]:
-    """The obstacles of sample ``i`` (as scenario mappings)."""
-    d = spec.obstacles
-    rng = np.random.default_rng([spec.seed, i])
-    own = base.own_ship
-    p0 = np.asarray(own.position, dtype=float)
-    wp = np.asarray(own.waypoints, dtype=float)
-    leg = wp[1] - wp[0]
-    path_course = math.atan2(float(leg[1]), float(leg[0]))
-    v_own = course_velocity(own.cruise_speed or own.speed, path_course)
-    out: list[dict[str, Any]] = []
-    n = int(rng.integers(d.count[0], d.count[1] + 1))
-    for j in range(n):
-        for _ in range(1000):
-            t_enc = rng.uniform(*d.time_to_encounter)
-            speed = rng.uniform(*d.speed)
-            course = wrap_angle(path_course + math.radians(rng.uniform(*d.course_relative_deg)))
-            offset = rng.uniform(-d.miss_distance, d.miss_distance) * np.array([-math.sin(course), math.cos(course)])
-            meet = p0 + v_own * t_enc + offset
-            start = meet - course_velocity(speed, course) * t_enc
-            far = np.hypot(*(start - p0)) >= d.min_start_distance
-            apart = all(np.hypot(start[0] - o["position"][0], start[1] - o["position"][1]) >= 2 * d.length for o in out)
-            if far and apart:
-                break
-        else:  # pragma: no cover - only with contradictory distributions
-            raise ConfigError(spec.name, [("obstacles", "could not place an obstacle: widen the ranges")])
-        out.append(
-            {
-                "name": f"OB{j + 1}",
-                "position": [float(start[0]), float(start[1])],
-                "heading": float(course),
-                "speed": float(speed),
-                "length": d.length,
-            }
+def samples(spec: MonteCarloSpec, registry: Registry, relative_to: Path | None = None, source: str = "") -> list[Scenario]:
+    """The spec's samples, drawn by the Monte-Carlo generator.
+
+    Raises
+    ------
+    ConfigError
+        Naming the spec file and the field, if the obstacle distribution or the base is invalid.
+    """
+    from .suite import generated
+
+    params = {"name": spec.name, "base": base_path(spec, relative_to), "overrides": spec.overrides, "obstacles": spec.obstacles}
+    try:
+        return list(generated(MONTE_CARLO_GENERATOR, spec.runs, spec.seed, params, registry))
+    except ConfigError as exc:
+        raise ConfigError(source or spec.name, exc.problems) from None
+
+
+def run_batch(
+    spec: MonteCarloSpec,
+    out_dir: Path,
+    *,
+    registry: Registry,
+    workers: int = 1,
+    figures: bool = False,
+    relative_to: Path | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
+    source: str = "",
+) -> tuple[list[Outcome], pd.DataFrame]:
+    """Run every sample with every policy through the study pipeline (each run kept under
+    ``runs/<sample>/<policy>``, the result store in ``out_dir``); write ``runs.csv``,
+    ``summary.csv``, ``summary.md`` and a figure."""
+    from .study import run_study
+    from .variants import parse_variants
+
+    out_dir = Path(out_dir)
+    drawn = samples(spec, registry, relative_to, source)
+    variants = parse_variants(spec.policies, registry)
+    jobs = build_jobs([(spec.name, s) for s in drawn], variants, registry, store_dir=out_dir)
+    labels = {s.name: encounter_label(s) for s in drawn}
+    d_min = drawn[0].evaluation.d_min
+    try:
+        res = run_study(
+            jobs,
+            out_dir,
+            registry,
+            variants=variants,
+            workers=workers,
+            figures=figures,
+            progress=progress,
+            record={"command": "montecarlo", "spec": spec.model_dump(mode="json")},
         )
-    return out
-
-
-def make_samples(spec: MonteCarloSpec, base: Scenario, registry: Registry | None = None) -> list[Scenario]:
-    """Every sample as a scenario (the base with its obstacles, name and seed replaced)."""
-    return [
-        base.with_changes(
-            {"name": f"{spec.name}_{i:04d}", "obstacles": sample_obstacles(spec, base, i), "seed": i}, registry=registry
-        )
-        for i in range(spec.runs)
-    ]
+    except Interrupted as exc:  # the summary of what finished
+        _write_batch(spec, [o for o in exc.outcomes if o.error != INTERRUPTED], labels, d_min, out_dir)
+        raise
+    return res.outcomes, _write_batch(spec, res.outcomes, labels, d_min, out_dir)
 
 
 def encounter_label(sample: Scenario) -> str:
@@ -172,43 +148,8 @@ def encounter_label(sample: Scenario) -> str:
     return "+".join(sorted(Encounter(int(c)).label for c in codes))
 
 
-def run_batch(
-    spec: MonteCarloSpec,
-    out_dir: Path,
-    *,
-    registry: Registry,
-    workers: int = 1,
-    figures: bool = False,
-    relative_to: Path | None = None,
-    progress: Callable[[int, int, int], None] | None = None,
-) -> tuple[list[Outcome], pd.DataFrame]:
-    """Run every sample with every policy; write ``results.parquet`` (the result store's table, as runs
-    finish), ``runs.csv``, ``summary.csv``, ``summary.md`` and a figure."""
-    out_dir = Path(out_dir)
-    base = base_scenario(spec, relative_to, registry=registry)
-    samples = make_samples(spec, base, registry)
-    jobs = []
-    for s in samples:
-        for pol in spec.policies:
-            where = out_dir / "runs" / s.name / pol
-            try:
-                jobs.append(Job(s.name, pol, where, scenario=variant(s, registry, avoidance=pol)))
-            except UsvlabError as exc:
-                jobs.append(Job(s.name, pol, where, error=str(exc)))
-    labels = {s.name: encounter_label(s) for s in samples}
-    try:
-        from .store import ResultStore
-
-        store = ResultStore(out_dir, overwrite=True)
-        outcomes = execute(jobs, registry, workers=workers, figures=figures, progress=progress, store=store)
-    except Interrupted as exc:  # the summary of what finished
-        _write_batch(spec, [o for o in exc.outcomes if o.error != INTERRUPTED], labels, base, out_dir)
-        raise
-    return outcomes, _write_batch(spec, outcomes, labels, base, out_dir)
-
-
 def _write_batch(
-    spec: MonteCarloSpec, outcomes: Sequence[Outcome], labels: dict[str, str], base: Scenario, out_dir: Path
+    spec: MonteCarloSpec, outcomes: Sequence[Outcome], labels: dict[str, str], d_min: float, out_dir: Path
 ) -> pd.DataFrame:
     """``runs.csv``, ``summary.csv``, ``summary.md`` and the figure of the outcomes; returns the summary."""
     rows = []
@@ -235,21 +176,19 @@ def _write_batch(
     out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_path(out_dir / "runs.csv") as tmp:
         frame.to_csv(tmp, index=False)
-    summary = summarise(frame, spec.policies, base.evaluation.d_min, seed=spec.seed)
+    summary = summarise(frame, spec.policies, d_min, seed=spec.seed)
     with atomic_path(out_dir / "summary.csv") as tmp:
         summary.to_csv(tmp, index=False)
     atomic_write_text(out_dir / "summary.md", summary_markdown(spec, summary, frame))
     if (frame["status"] == "ok").any():
-        plot_distributions(frame, spec.policies, base.evaluation.d_min, out_dir / "min_distance.png")
+        plot_distributions(frame, spec.policies, d_min, out_dir / "min_distance.png")
     return summary
 
 
 def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: int = 0) -> pd.DataFrame:
     """Per policy: rates with 95 % Wilson intervals, distance statistics, and a paired bootstrap interval
-    of the mean difference in minimum distance against the first policy (scipy.stats.bootstrap)."""
-    from scipy import stats
-
-    from .report import wilson
+    of the mean difference in minimum distance against the first policy (:mod:`usvlab.stats`)."""
+    from .stats import paired_difference, rate
 
     ok = frame[frame["status"] == "ok"]
     ref = policies[0]
@@ -263,9 +202,9 @@ def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: 
             "failed": int(((frame["avoidance"] == pol) & (frame["status"] != "ok")).sum()),
         }
         for key, col in (("collision", "collided"), ("violation", "safety_violated"), ("goal", "reached_goal")):
-            k = int(f[col].sum()) if n else 0
-            lo, hi = wilson(k, n)
-            row[f"{key}_rate"], row[f"{key}_ci_low"], row[f"{key}_ci_high"] = (k / n if n else math.nan), lo, hi
+            r = rate(f[col]) if n else rate([])
+            row[f"{key}_rate"] = r.value
+            row[f"{key}_ci_low"], row[f"{key}_ci_high"] = r.interval
         md = f["min_distance"].to_numpy(dtype=float)
         row["min_distance_mean"] = float(np.mean(md)) if n else math.nan
         row["min_distance_p05"] = float(np.percentile(md, 5)) if n else math.nan
@@ -275,21 +214,10 @@ def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: 
         if pol != ref:
             a = ok[ok["avoidance"] == pol].set_index("sample")["min_distance"]
             b = ok[ok["avoidance"] == ref].set_index("sample")["min_distance"]
-            diff = (a - b).dropna().to_numpy(dtype=float)
-            row["paired_min_distance_diff_mean"] = float(diff.mean()) if len(diff) else math.nan
-            if len(diff) >= 2 and np.ptp(diff) > 0:
-                res = stats.bootstrap(
-                    (diff,),
-                    np.mean,
-                    confidence_level=0.95,
-                    n_resamples=2000,
-                    rng=np.random.default_rng(seed),
-                    method="percentile",
-                )
-                row["paired_ci_low"], row["paired_ci_high"] = (
-                    float(res.confidence_interval.low),
-                    float(res.confidence_interval.high),
-                )
+            d = paired_difference((a - b).to_numpy(dtype=float), seed=seed)
+            row["paired_min_distance_diff_mean"] = d.mean
+            if d.ci is not None:
+                row["paired_ci_low"], row["paired_ci_high"] = d.ci
         rows.append(row)
     return pd.DataFrame(rows)
 

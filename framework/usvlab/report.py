@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .stats import mcnemar, paired_difference, rate
 from .storage import atomic_write_text
 from .store import StoreError, current_results, load_results
 
@@ -50,26 +51,8 @@ PAIRED_METRICS = (
 PAIRED_EVENTS = (("collided", "collision"), ("safety_violated", "d_min violated"))
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of the proportion ``k / n`` (``nan`` for ``n = 0``)."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
 def _rate(frame: pd.DataFrame, col: str) -> str:
-    if col not in frame or not len(frame):
-        return "-"
-    v = frame[col].dropna().astype(bool)
-    k, n = int(v.sum()), len(v)
-    if n == 0:
-        return "-"
-    lo, hi = wilson(k, n)
-    return f"{100 * k / n:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+    return rate(frame[col]).text() if col in frame and len(frame) else "-"
 
 
 def _mean(frame: pd.DataFrame, col: str, fmt: str = ".2f") -> str:
@@ -137,8 +120,6 @@ def paired_table(results: pd.DataFrame, policies: Sequence[str] | None = None, s
     StoreError
         If a policy has two runs of one scenario and seed (the pairing would be ambiguous).
     """
-    from scipy import stats
-
     ok = results[results["status"] == "ok"]
     policies = list(policies) if policies is not None else list(dict.fromkeys(results["avoidance"]))
     if len(policies) < 2:
@@ -154,18 +135,15 @@ def paired_table(results: pd.DataFrame, policies: Sequence[str] | None = None, s
                 continue
             a = pd.to_numeric(other.loc[common, col], errors="coerce")
             b = pd.to_numeric(base.loc[common, col], errors="coerce")
-            d = (a - b).dropna().to_numpy(dtype=float)
-            row: dict[str, Any] = {"comparison": f"{pol} - {ref}", "metric": label, "pairs": len(d)}
-            if len(d) == 0:
+            d = paired_difference((a - b).to_numpy(dtype=float), seed=seed)
+            if d.n == 0:
                 continue
-            row["mean difference"] = f"{d.mean():+.3f}"
-            if len(d) >= 2 and np.ptp(d) > 0:
-                ci = stats.bootstrap(
-                    (d,), np.mean, confidence_level=0.95, n_resamples=2000, rng=np.random.default_rng(seed), method="percentile"
-                ).confidence_interval
-                row["95 % CI"] = f"[{ci.low:+.3f}, {ci.high:+.3f}]"
+            row: dict[str, Any] = {"comparison": f"{pol} - {ref}", "metric": label, "pairs": d.n}
+            row["mean difference"] = f"{d.mean:+.3f}"
+            if d.ci is not None:
+                row["95 % CI"] = f"[{d.ci[0]:+.3f}, {d.ci[1]:+.3f}]"
                 row["test"] = "Wilcoxon signed-rank"
-                row["p"] = f"{stats.wilcoxon(d).pvalue:.3g}" if np.any(d != 0) else "1"
+                row["p"] = f"{d.p_wilcoxon:.3g}"
             else:
                 row |= {"95 % CI": "-", "test": "-", "p": "-"}
             rows.append(row)
@@ -175,19 +153,16 @@ def paired_table(results: pd.DataFrame, policies: Sequence[str] | None = None, s
             a = other.loc[common, col].astype("boolean")
             b = base.loc[common, col].astype("boolean")
             both = ~(a.isna() | b.isna())
-            a, b = a[both].astype(bool), b[both].astype(bool)
-            only_pol, only_ref = int((a & ~b).sum()), int((~a & b).sum())
-            n = only_pol + only_ref
-            p = stats.binomtest(only_pol, n, 0.5).pvalue if n else 1.0
+            m = mcnemar(a[both].astype(bool), b[both].astype(bool))
             rows.append(
                 {
                     "comparison": f"{pol} - {ref}",
                     "metric": f"{label} rate",
-                    "pairs": int(both.sum()),
-                    "mean difference": f"{(a.mean() - b.mean()) * 100:+.1f} pp",
-                    "95 % CI": f"discordant {only_pol} vs {only_ref}",
+                    "pairs": m.n,
+                    "mean difference": f"{m.difference * 100:+.1f} pp",
+                    "95 % CI": f"discordant {m.only_a} vs {m.only_b}",
                     "test": "McNemar exact",
-                    "p": f"{p:.3g}",
+                    "p": f"{m.p:.3g}",
                 }
             )
     return pd.DataFrame(rows)

@@ -348,6 +348,10 @@ class ResultStore:
     ) -> Reconciled:
         """Settle the stored rows against the runs a resumed batch is about to make.
 
+        A current row of a planned identity with another configuration, or of a planned
+        scenario whose ``base_hash`` changed (a variant not run this time included), is marked
+        ``superseded``.  The changed rows are journaled at once.
+
         Parameters
         ----------
         planned
@@ -357,10 +361,6 @@ class ResultStore:
         suites
             The suites of this invocation: a current row of one of them whose scenario is
             not planned any more is marked ``removed``.
-
-        A current row of a planned identity with another configuration, or of a planned
-        scenario whose ``base_hash`` changed (a variant not run this time included), is marked
-        ``superseded``.  The changed rows are journaled at once.
         """
         out = Reconciled()
         by_ident = {identity(p): p for p in planned}

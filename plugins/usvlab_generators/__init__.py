@@ -11,10 +11,13 @@ from collections.abc import Callable, Generator
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from usvlab import ComponentParams, hookimpl
+from usvlab.config import safe_name
+from usvlab.errors import ConfigError
 from usvlab.extensions import ScenarioGenerator
+from usvlab.kinematics import course_velocity, wrap_angle
 
 if TYPE_CHECKING:  # pragma: no cover
     from usvlab.config import Scenario
@@ -36,9 +39,83 @@ def _base(base: str, overrides: list[str], registry: Registry) -> Scenario:
     return load_scenario(templates.get(base, base), overrides, registry=registry)
 
 
+class ObstacleDistribution(BaseModel):
+    """How the obstacles of one sample are drawn (uniform on each range)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    count: tuple[int, int] = Field((1, 3), description="number of obstacles, inclusive range")
+    speed: Range = Field((1.0, 5.0), description="obstacle speed, m/s")
+    time_to_encounter: Range = Field((20.0, 40.0), description="time at which it would meet the nominal own ship, s")
+    miss_distance: float = Field(10.0, ge=0, description="largest offset of that meeting from the own ship, m")
+    course_relative_deg: Range = Field((-180.0, 180.0), description="obstacle course relative to the path, deg")
+    length: float = Field(8.0, gt=0, description="hull length, m")
+    min_start_distance: float = Field(60.0, gt=0, description="reject samples starting closer than this to the own ship, m")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> ObstacleDistribution:
+        if self.count[0] < 1 or self.count[0] > self.count[1]:
+            raise ValueError("count must be an increasing range of at least 1")
+        for name in ("speed", "time_to_encounter", "course_relative_deg"):
+            _ordered(getattr(self, name), name)
+        if self.speed[0] <= 0:
+            raise ValueError("speed must be positive")
+        return self
+
+
+def _ordered(r: Range, what: str) -> Range:
+    if r[0] > r[1]:
+        raise ValueError(f"{what}: lower bound {r[0]} above upper bound {r[1]}")
+    return r
+
+
+def sample_obstacles(d: ObstacleDistribution, base: Scenario, seed: int, i: int) -> list[dict[str, Any]]:
+    """The obstacles of sample ``i`` of the suite drawn from ``seed`` (as scenario mappings).
+
+    Each obstacle is put on a collision course with the own ship's *nominal* motion (along the
+    first leg at the cruise speed): it would pass the own ship's position at time ``t_enc`` at a
+    distance ``|offset| <= miss_distance``, crossing from a course relative to the path drawn
+    uniformly from ``course_relative_deg``.  Sample ``i`` comes from
+    ``numpy.random.default_rng([seed, i])``: it does not depend on how many others are drawn.
+    """
+    rng = np.random.default_rng([seed, i])
+    own = base.own_ship
+    p0 = np.asarray(own.position, dtype=float)
+    wp = np.asarray(own.waypoints, dtype=float)
+    leg = wp[1] - wp[0]
+    path_course = math.atan2(float(leg[1]), float(leg[0]))
+    v_own = course_velocity(own.cruise_speed or own.speed, path_course)
+    out: list[dict[str, Any]] = []
+    n = int(rng.integers(d.count[0], d.count[1] + 1))
+    for j in range(n):
+        for _ in range(1000):
+            t_enc = rng.uniform(*d.time_to_encounter)
+            speed = rng.uniform(*d.speed)
+            course = wrap_angle(path_course + math.radians(rng.uniform(*d.course_relative_deg)))
+            offset = rng.uniform(-d.miss_distance, d.miss_distance) * np.array([-math.sin(course), math.cos(course)])
+            meet = p0 + v_own * t_enc + offset
+            start = meet - course_velocity(speed, course) * t_enc
+            far = np.hypot(*(start - p0)) >= d.min_start_distance
+            apart = all(np.hypot(start[0] - o["position"][0], start[1] - o["position"][1]) >= 2 * d.length for o in out)
+            if far and apart:
+                break
+        else:  # pragma: no cover - only with contradictory distributions
+            raise ConfigError("generator random_encounters", [("obstacles", "could not place an obstacle: widen the ranges")])
+        out.append(
+            {
+                "name": f"OB{j + 1}",
+                "position": [float(start[0]), float(start[1])],
+                "heading": float(course),
+                "speed": float(speed),
+                "length": d.length,
+            }
+        )
+    return out
+
+
 class RandomEncounters(ScenarioGenerator):
     """Obstacles on collision courses from every direction with the own ship's nominal motion
-    (the Monte-Carlo sampler of ``usvlab montecarlo``, see :mod:`usvlab.montecarlo`)."""
+    (the sampler of ``usvlab montecarlo``)."""
 
     kind = "random_encounters"
 
@@ -48,9 +125,14 @@ class RandomEncounters(ScenarioGenerator):
         overrides: list[str] = Field(
             default_factory=lambda: list(SUITE_OVERRIDES), description="dotted=value overrides applied to the base"
         )
-        obstacles: dict[str, Any] = Field(
-            default_factory=dict, description="obstacle distribution (fields of usvlab.montecarlo.ObstacleDistribution)"
+        obstacles: ObstacleDistribution = Field(
+            default_factory=ObstacleDistribution, description="how the obstacles of a sample are drawn"
         )
+
+        @field_validator("name")
+        @classmethod
+        def _safe(cls, v: str) -> str:
+            return safe_name(v, "name")
 
     params: Params
 
@@ -58,17 +140,11 @@ class RandomEncounters(ScenarioGenerator):
         return list(self.iter_scenarios(count, seed, registry))
 
     def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
-        """The samples of :func:`usvlab.montecarlo.make_samples`, drawn and yielded one at a time."""
-        from usvlab.montecarlo import MonteCarloSpec, sample_obstacles
-
-        spec = MonteCarloSpec(
-            name=self.params.name, base=self.params.base, runs=count, seed=seed, obstacles=self.params.obstacles
-        )
+        """Sample ``i`` is the base with the obstacles of :func:`sample_obstacles`, named ``<name>_<i:04d>``."""
         base = _base(self.params.base, list(self.params.overrides), registry)
-        for i in range(count):  # as make_samples, without holding the whole list
-            yield base.with_changes(
-                {"name": f"{spec.name}_{i:04d}", "obstacles": sample_obstacles(spec, base, i), "seed": i}, registry=registry
-            )
+        for i in range(count):
+            obstacles = sample_obstacles(self.params.obstacles, base, seed, i)
+            yield base.with_changes({"name": f"{self.params.name}_{i:04d}", "obstacles": obstacles, "seed": i}, registry=registry)
 
 
 class TypeRanges(BaseModel):
