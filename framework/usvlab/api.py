@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,11 +24,13 @@ from .config import (
     resolve_scenario,
     switch_component,
 )
+from .defaults import DEFAULT_POLICIES
 from .engine import simulate
 from .errors import UsvlabError
-from .metrics import Metrics, compute_metrics
+from .metrics import compute_metrics
 from .registry import Registry, default_registry
-from .storage import atomic_path, atomic_write_json, folder_lock, replaced_folder
+from .result import RunResult, json_safe
+from .storage import atomic_path, atomic_write_json, folder_lock
 from .study import StudyResult, parse_vary, previous_invocations, run_study
 from .tables import metrics_frame
 
@@ -41,61 +42,6 @@ READINGS = {"ned": "paper", "enu": "paper_enu"}
 
 def _registry(registry: Registry | None) -> Registry:
     return default_registry() if registry is None else registry
-
-
-@dataclass
-class RunResult:
-    """One run: the resolved scenario, the trajectory table and the metrics."""
-
-    scenario: Scenario
-    trajectory: pd.DataFrame
-    metrics: Metrics
-
-    def save(
-        self,
-        out_dir: str | Path,
-        *,
-        figures: bool = True,
-        metrics: Mapping[str, Any] | None = None,
-        root: str | Path | None = None,
-    ) -> Path:
-        """Write ``config.yaml``, ``trajectory.parquet``, figures and ``metrics.json`` to ``out_dir``.
-
-        ``metrics`` (the values of the metric plugins) replaces the run's core metrics in
-        ``metrics.json`` when given.  ``root`` is the output folder the user chose (a batch's
-        store): no folder between it and ``out_dir`` may be a symbolic link
-        (:func:`usvlab.storage.replaced_folder`).
-
-        The run is written into a fresh folder that then replaces ``out_dir`` whole (no file of
-        an earlier run stays beside the new ones); every file is flushed to disk first.
-        """
-        final = Path(out_dir)
-        with replaced_folder(final, root=root) as out:
-            dump_scenario(self.scenario, out / "config.yaml")
-            with atomic_path(out / "trajectory.parquet") as tmp:
-                self.trajectory.to_parquet(tmp, index=False)
-            if figures:
-                from .plotting import save_run_figures
-
-                save_run_figures([(self.scenario.component("avoidance").kind, self.trajectory)], self.scenario, out)
-            data = self.metrics.model_dump(mode="json")
-            if metrics is not None:
-                data = {k: data[k] for k in ("scenario", "avoidance", "status")} | _json_safe(dict(metrics))
-            atomic_write_json(out / "metrics.json", data)
-        return final
-
-
-def _json_safe(value: Any) -> Any:
-    """``value`` with non-finite floats as ``None`` (JSON has no NaN)."""
-    import math
-
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def load(
@@ -236,7 +182,7 @@ def sweep(
 def paper(
     out_dir: str | Path = "runs/paper",
     *,
-    policies: Sequence[str] = ("pvo", "vo", "sbg_srf"),
+    policies: str | Sequence[str | Any] = DEFAULT_POLICIES,
     reading: str = "both",
     registry: Registry | None = None,
     workers: int | None = None,
@@ -403,7 +349,7 @@ def batch(
     sources: Sequence[str | Path],
     out_dir: str | Path,
     *,
-    policies: str | Sequence[str | Any] = ("pvo", "vo", "sbg_srf"),
+    policies: str | Sequence[str | Any] = DEFAULT_POLICIES,
     registry: Registry | None = None,
     executor: str = "local",
     executor_params: Mapping[str, Any] | None = None,
@@ -583,7 +529,7 @@ def recompute_metrics(
                     on_skip(folder, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
                 continue
             old = json.loads((folder / "metrics.json").read_text()) if (folder / "metrics.json").exists() else {}
-            atomic_write_json(folder / "metrics.json", _json_safe({**old, **values}))
+            atomic_write_json(folder / "metrics.json", json_safe({**old, **values}))
             for r in rows:
                 updates.append({k: r[k] for k in ("scenario", "variant", "avoidance", "seed", "config_hash")} | values)
         store.update(updates)

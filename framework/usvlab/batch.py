@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 from .config import Scenario, apply_overrides, resolve_scenario, switch_component
 from .errors import ConfigError, UsvlabError
 from .extensions import Executor, Metric, TaskFailed
+from .families import ALL_FAMILIES
 from .registry import Registry
 from .storage import atomic_write_text, child_path, replaced_folder
 from .tables import one_line
@@ -39,6 +40,7 @@ from .variants import Variant
 
 if TYPE_CHECKING:  # pragma: no cover
     from .store import ResultStore
+
 
 def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
     """A stable key of a resolved scenario: SHA-256 of its canonical JSON (without the top-level
@@ -155,7 +157,8 @@ def metric_plugins(registry: Registry, choice: MetricChoice = None) -> list[Metr
         return [m for m in choice if isinstance(m, Metric)]
     if choice is None:
         items: list[tuple[str, Mapping[str, Any]]] = [(k, {}) for k in registry.names("metric")]
-        items.sort(key=lambda kp: kp[0] != "core")  # core first: its columns lead the table
+        first = ALL_FAMILIES["metric"].default  # the family's default metric leads the table
+        items.sort(key=lambda kp: kp[0] != first)
     elif isinstance(choice, Mapping):
         items = [(k, dict(v)) for k, v in choice.items()]
     else:
@@ -207,10 +210,11 @@ def _versions(kinds: tuple[tuple[str, str], ...], registry: Registry) -> str:
 
 def run_task(task: Task) -> dict[str, Any]:
     """Run one job and compute its metrics; the run's row (never raises: a failure is a row)."""
-    from .api import run
+    from .engine import simulate
     from .extensions import RunRecord
     from .families import FAMILIES
     from .metrics import evaluate_metrics
+    from .result import save_run
 
     job, reg = task.job, task.registry
     row: dict[str, Any] = {**job.tags, **job.ident_row(), "state": "current", "status": "ok", "error": None}
@@ -222,10 +226,11 @@ def run_task(task: Task) -> dict[str, Any]:
         kinds = tuple((f, sc.component(f).kind) for f in FAMILIES) + tuple(("metric", m.kind) for m in task.metrics)
         row["versions"] = _versions(kinds, reg)
         try:
-            result = run(sc, registry=reg)
-            values = evaluate_metrics(RunRecord(sc, result.trajectory, result.metrics.wall_time, reg), task.metrics)
+            sim = simulate(sc, reg)  # the metric plugins (core among them) are the run's metrics: computed once
+            values = evaluate_metrics(RunRecord(sc, sim.trajectory, sim.wall_time, reg), task.metrics)
             if job.out_dir is not None:
-                result.save(job.out_dir, figures=task.figures, metrics=values, root=job.root)
+                head = {"scenario": sc.name, "avoidance": sc.component("avoidance").kind, "status": "ok"}
+                save_run(job.out_dir, sc, sim.trajectory, head | values, figures=task.figures, root=job.root)
             row["wall_time"] = time.perf_counter() - t0
             row.update(values)
             return row

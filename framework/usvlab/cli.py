@@ -14,8 +14,13 @@ from pydantic import ValidationError
 
 from .batch import DEFAULT_RUN_TIMEOUT, Interrupted
 from .config import MAX_SEED
+from .defaults import DEFAULT_POLICIES, SWEEP_POLICIES
 from .errors import ConfigError, OutputError, SimulationError, UsvlabError
 from .families import FAMILIES
+
+#: The ``--avoidance`` defaults (usvlab.defaults), as the option spells them.
+DEFAULT_POLICY_LIST = ",".join(DEFAULT_POLICIES)
+SWEEP_POLICY_LIST = ",".join(SWEEP_POLICIES)
 
 app = typer.Typer(
     name="usvlab",
@@ -233,7 +238,7 @@ def _print_outcomes(outcomes: Any, frame: Any, out: Path) -> None:
 @handle_errors
 def compare_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario file")],
-    avoidance: VariantsOpt = "pvo,vo,sbg_srf",
+    avoidance: VariantsOpt = DEFAULT_POLICY_LIST,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/compare/<name>)")] = None,
     set_: SetOpt = None,
     workers: WorkersOpt = 0,
@@ -254,7 +259,7 @@ def compare_cmd(
 def sweep_cmd(
     scenario: Annotated[Path, typer.Argument(help="scenario file")],
     vary: Annotated[list[str], typer.Option(help="dotted.path=v1,v2,... (repeatable; Cartesian product)")],
-    avoidance: PoliciesOpt = "pvo,vo",
+    avoidance: PoliciesOpt = SWEEP_POLICY_LIST,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/sweep/<name>)")] = None,
     set_: SetOpt = None,
     workers: WorkersOpt = 0,
@@ -274,7 +279,7 @@ def sweep_cmd(
 @handle_errors
 def paper(
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")] = Path("runs/paper"),
-    avoidance: PoliciesOpt = "pvo,vo,sbg_srf",
+    avoidance: PoliciesOpt = DEFAULT_POLICY_LIST,
     reading: Annotated[
         str, typer.Option(help="frame reading of the paper's tables: ned (x north), enu (x east), or both")
     ] = "both",
@@ -492,7 +497,7 @@ def _metric_choice(kinds: str | None, params: list[str] | None) -> Any:
 def batch_cmd(
     suites: Annotated[list[Path], typer.Argument(help="folders of scenario files, suite manifests, or scenario files")],
     out: Annotated[Path, typer.Option("--out", "-o", help="the result store (a folder)")],
-    avoidance: VariantsOpt = "pvo,vo,sbg_srf",
+    avoidance: VariantsOpt = DEFAULT_POLICY_LIST,
     executor: Annotated[str, typer.Option(help="where the runs are computed: local (default) or dask, or a plugin's")] = "local",
     address: Annotated[
         Optional[str], typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (default: a LocalCluster)")

@@ -27,6 +27,7 @@ from .components import (
     TrafficModel,
 )
 from .config import resolve_scenario
+from .defaults import DEFAULT_POLICIES
 from .families import ALL_FAMILIES, FAMILIES
 from .registry import Registry
 
@@ -244,18 +245,16 @@ def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -
     problems: Problems = []
     if not obj.columns:
         problems.append("declares no columns (Metric.columns)")
-    sc = resolve_scenario(
-        {**REFERENCE_SCENARIO, "components": {"avoidance": {"kind": "pvo"}}}, source="conformance", registry=registry
-    )
+    data = {**REFERENCE_SCENARIO, "components": {"avoidance": {"kind": DEFAULT_POLICIES[0]}}}
+    sc = resolve_scenario(data, source="conformance", registry=registry)
     res = run(sc, registry=registry)
     values = obj.compute(RunRecord(sc, res.trajectory, res.metrics.wall_time, registry))
     again = obj.compute(RunRecord(sc, res.trajectory, res.metrics.wall_time, registry))
     if not isinstance(values, dict):
         return problems + [f"compute() returned {type(values).__name__}, not a dict"]
-    if obj.kind != "core":
-        extra = sorted(set(values) - set(obj.columns))
-        if extra:
-            problems.append(f"returns undeclared columns: {', '.join(extra)}")
+    extra = sorted(set(values) - set(obj.columns))
+    if extra:
+        problems.append(f"returns undeclared columns: {', '.join(extra)}")
     for k, v in values.items():
         if not isinstance(v, float | int | bool | str | dict | list | type(None)):
             problems.append(f"column {k!r} has a value of type {type(v).__name__} (not a table cell)")

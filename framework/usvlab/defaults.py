@@ -11,6 +11,8 @@ from __future__ import annotations
 #: The policies of ``compare``, ``paper``, ``batch`` and Monte-Carlo specs: the paper's method
 #: and its two baselines.
 DEFAULT_POLICIES: tuple[str, ...] = ("pvo", "vo", "sbg_srf")
+#: The policies of ``usvlab sweep``: the two velocity-obstacle methods whose parameters a sweep varies.
+SWEEP_POLICIES: tuple[str, ...] = ("pvo", "vo")
 #: The scenario generator that draws the samples of ``usvlab montecarlo``.
 MONTE_CARLO_GENERATOR = "random_encounters"
 #: The bundled policies file (a template folder's file, see :mod:`usvlab.templates`) holding the

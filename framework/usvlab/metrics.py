@@ -327,7 +327,7 @@ def evaluate_metrics(record: Any, metrics: Any) -> dict[str, Any]:
             raise UsvlabError(f"metric {m.kind!r} failed: {type(exc).__name__}: {exc}") from exc
         if not isinstance(values, dict):
             raise UsvlabError(f"metric {m.kind!r} returned {type(values).__name__}, not a mapping of its columns")
-        undeclared = sorted(set(values) - set(m.columns)) if m.kind != "core" else []
+        undeclared = sorted(set(values) - set(m.columns))
         if undeclared:
             raise UsvlabError(f"metric {m.kind!r} returned columns it does not declare: {', '.join(undeclared)}")
         out.update({k: checked_value(m.kind, k, v, m.column_types.get(k, "float")) for k, v in values.items()})

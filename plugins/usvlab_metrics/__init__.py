@@ -21,15 +21,29 @@ class CoreMetrics(Metric):
     kind = "core"
     columns: ClassVar[dict[str, str]] = {
         "min_distance": "closest distance to any obstacle, m",
-        "safety_violated": "min_distance below evaluation.d_min",
+        "min_distance_by_obstacle": "closest distance per obstacle, m (JSON)",
+        "time_of_min_distance": "when the closest distance occurred, s",
+        "d_min": "the safety distance the run was evaluated with, m",
+        "safety_violated": "min_distance below d_min",
         "collided": "hulls touched (distance below the half-lengths' sum)",
         "reached_goal": "the last waypoint was reached",
         "time_to_goal": "time the goal was reached, s",
+        "max_cross_track_error": "max |cross-track error|, m",
+        "final_cross_track_error": "|cross-track error| at the end, m",
+        "path_length": "distance sailed, m",
         "course_alterations": "distinct commanded course alterations while avoiding",
         "small_alterations": "alterations below evaluation.small_alteration_deg",
+        "course_total_variation": "sum of |heading changes| over the run, rad",
+        "avoidance_onset_time": "first time in an avoidance mode, s",
         "time_in_avoidance": "time in an avoidance mode, s",
-        "path_length": "distance sailed, m",
-        "max_cross_track_error": "max |cross-track error|, m",
+        "max_cross_track_error_after_avoidance": "max |cross-track error| after the last avoiding step, m",
+        "path_recovery_time": "from the last avoiding step until the cross-track error settles, s",
+        "searches": "decisions that came from a full search",
+        "mode_switches": "steps at which the policy's mode changed",
+        "command_reversals": "sign changes of the commanded heading rate per minute",
+        "command_chatter": "commands that returned to their value of two steps before",
+        "encounters": "per obstacle: encounter type and own role at the first risk (JSON)",
+        "sim_time": "simulated time, s",
     }
     # the types of every field of usvlab.Metrics this metric returns (all are columns)
     column_types: ClassVar[dict[str, str]] = {
