@@ -75,9 +75,14 @@ class SBGSRF(AvoidancePolicy):
     passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following", "standing_on"})
 
     class Params(ComponentParams):
-        safe_radius: float = Field(20.0, gt=0, description="r0, the radius kept around the obstacle, m (default d_min)")
-        switching_radius: float = Field(
-            40.0, gt=0, description="r_m >= r0, the set task may activate only within it, m (usvlab default 2 r0)"
+        safe_radius: float | None = Field(
+            None,
+            gt=0,
+            description="r0, the radius kept around the obstacle, m; None: the scenario's d_min "
+            "(a value given here overrides it for the policy only)",
+        )
+        switching_radius: float | None = Field(
+            None, gt=0, description="r_m >= r0, the set task may activate only within it, m; None: 2 r0 (usvlab default)"
         )
         lookahead: float = Field(40.0, gt=0, description="look-ahead distance Delta of the circle-following LOS, m")
         direction: Literal["colregs", "nearest", "port", "starboard"] = Field(
@@ -96,15 +101,38 @@ class SBGSRF(AvoidancePolicy):
 
         @model_validator(mode="after")
         def _radii(self) -> SBGSRF.Params:
-            if self.switching_radius < self.safe_radius:
-                raise ValueError("switching_radius must be at least safe_radius (r_m >= r0)")
+            if self.safe_radius is not None:
+                self.radii(self.safe_radius)
             return self
+
+        def radii(self, d_min: float) -> tuple[float, float]:
+            """``(r0, r_m)`` (m) with ``d_min`` (m) as the safe radius unless one is given.
+
+            Raises
+            ------
+            ValueError
+                If ``r_m < r0``.
+            """
+            r0 = d_min if self.safe_radius is None else self.safe_radius
+            r_m = 2.0 * r0 if self.switching_radius is None else self.switching_radius
+            if r_m < r0:
+                raise ValueError(f"switching_radius ({r_m:g} m) must be at least safe_radius ({r0:g} m): r_m >= r0")
+            return r0, r_m
 
     params: SBGSRF.Params
 
     def reset(self, context: AvoidanceContext) -> None:
-        """No set task active; the direction is chosen at the first switch."""
+        """No set task active; the direction is chosen at the first switch.  The safe radius ``r0`` is the
+        parameters' or else the context's ``d_min`` (the scenario's), the switching radius ``r_m`` the
+        parameters' or else ``2 r0``.
+
+        Raises
+        ------
+        ValueError
+            If ``r_m < r0``.
+        """
         super().reset(context)
+        self.safe_radius, self.switching_radius = self.params.radii(context.d_min)
         self.target: str | None = None
         self.lam = -1.0
         self._encounters: dict[str, int] = {}
@@ -112,7 +140,7 @@ class SBGSRF(AvoidancePolicy):
 
     def _heading(self, rho: float, phi: float, U: float, beta: float, v0: float, lam: float) -> float:
         """``psi_oa`` of the circle-following LOS (module docstring) for the obstacle at bearing ``phi``."""
-        e = self.params.safe_radius - rho
+        e = self.safe_radius - rho
         k = radial_compensation(U, v0, e, self.params.lookahead)
         angle = math.pi / 2 - (math.copysign(math.pi / 2, k) if math.isinf(k) else math.atan((e + k) / self.params.lookahead))
         return wrap_angle(phi + lam * angle - beta)
@@ -134,7 +162,7 @@ class SBGSRF(AvoidancePolicy):
         beta = math.atan2(nu[1], nu[0]) if U > 1e-9 else 0.0
         v_pf = U * np.array([math.cos(psi_los + beta), math.sin(psi_los + beta)])
         sigma_dot_pf = float(n_hat @ (v_pf - obstacles.velocity[j]))
-        sigma_min = min(p.switching_radius, max(rho, p.safe_radius))
+        sigma_min = min(self.switching_radius, max(rho, self.safe_radius))
 
         if self.target is None:
             if not (rho <= sigma_min and sigma_dot_pf < 0.0):
@@ -143,7 +171,7 @@ class SBGSRF(AvoidancePolicy):
                 return self.passes_through(command, "standing_on")
             self._switch(j, eta, nu, obstacles, rho, n_hat, U, beta, psi_los)
         else:
-            if rho > p.switching_radius or sigma_dot_pf >= 0.0:
+            if rho > self.switching_radius or sigma_dot_pf >= 0.0:
                 self.target = None
                 return pf
             if obstacles.names[j] != self.target:
@@ -176,10 +204,9 @@ class SBGSRF(AvoidancePolicy):
             self._encounters[name] = self._classify(j, eta, nu, obstacles)
         if role_of(self._encounters[name]) not in (Role.STAND_ON, Role.OVERTAKEN) or name in self._may_act:
             return True
-        d_min = self.params.safe_radius
         if bool(
             stand_on_may_act(
-                self.params.stand_on, eta[:2], v_a, obstacles.position[j : j + 1], obstacles.velocity[j : j + 1], d_min
+                self.params.stand_on, eta[:2], v_a, obstacles.position[j : j + 1], obstacles.velocity[j : j + 1], self.safe_radius
             )[0]
         ):
             self._may_act.add(name)

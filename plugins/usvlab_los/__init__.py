@@ -16,20 +16,6 @@ import usvlab
 from usvlab import Array, ComponentParams, GuidanceCommand, GuidanceLaw
 
 
-def leg_frame(a: Array, b: Array, position: Array) -> tuple[float, Array, Array]:
-    """Path angle of leg ``a -> b`` and the along-track / signed cross-track coordinates of ``position`` ``(n, 2)``.
-
-    The cross-track error ``e`` is positive when the point lies to starboard of
-    the path direction (NED, clockwise angles).
-    """
-    psi_p = float(np.arctan2(b[1] - a[1], b[0] - a[0]))
-    d = position - a
-    c, s = np.cos(psi_p), np.sin(psi_p)
-    along = d[:, 0] * c + d[:, 1] * s
-    cross = -d[:, 0] * s + d[:, 1] * c
-    return psi_p, along, cross
-
-
 class LOS(GuidanceLaw):
     """Lookahead-based LOS: ``psi_d = psi_p + atan(-e / Delta)`` (eq. 17).
 

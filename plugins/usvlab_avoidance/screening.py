@@ -1,0 +1,144 @@
+"""The two tests a candidate velocity goes through: the total velocity obstacle and the risk of its prediction.
+
+* :class:`TotalVelocityObstacle`: Step 1 of section 3.3, membership of ``V_c`` in the present
+  geometry: outside the TVO of eq. (9) (cones of radius ``r_A + r_B``, eq. 6, truncated at the
+  horizon) and, for the obstacles whose side is restricted, not in ``V2`` (Fig. 5).
+* :class:`RiskScreen`: ``f_CPA`` of eqs. (14)-(15) from the predicted state after a candidate's
+  manoeuvre (whatever predicted it: eq. 13 for ``vo``, eqs. 11-12 for ``pvo``).
+
+Both run the compiled kernels of :mod:`usvlab_avoidance.kernels` or, with ``compiled`` off,
+the numpy reference functions they are tested against.  :class:`CandidateModel` is how the
+search reaches them (and the prediction) through the policy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from usvlab import Array, Obstacles
+from usvlab.cpa import collision_risk, cpa
+from usvlab.kinematics import course_velocity
+
+from . import kernels
+from .velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_total_velocity_obstacle, partition
+
+#: A prediction of candidates' manoeuvres: time ``t_i`` (s) ``(n,)``, NED position (m) ``(n, 2)``
+#: and velocity (m/s) ``(n, 2)`` when the manoeuvre is accomplished.
+Prediction = tuple[Array, Array, Array]
+
+
+class CandidateModel(Protocol):
+    """What the search and the decision keeping ask of the policy: its prediction of a candidate and its tests.
+
+    They are the policy's own methods, looked up at every call, so that a policy's subclass (or a
+    test) may replace one: ``predict`` is the subclass's (eq. 13 or eqs. 11-12), ``screen`` the
+    risk screen of that prediction, ``free_velocities`` the TVO test.
+    """
+
+    def screen(self, eta: Array, nu: Array, obstacles: Obstacles, speeds: Array, courses: Array) -> tuple[np.ndarray, Array]:
+        """``f_CPA`` (eqs. 14-15) and the predicted smallest future closest approach, per candidate."""
+        ...
+
+    def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> tuple[Array, Array, Array]:
+        """The state after each candidate's manoeuvre: ``t_i`` (s), position (m), velocity (m/s)."""
+        ...
+
+    def free_velocities(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
+        """``V_c`` membership of own velocities ``v`` ``(n, 2)``."""
+        ...
+
+
+@dataclass(frozen=True)
+class TotalVelocityObstacle:
+    """``V_c`` membership of own velocities: outside the TVO (eq. 9), not ``V2`` of a restricted obstacle.
+
+    Attributes
+    ----------
+    radius
+        ``r_A + r_B`` (m), the radius of every obstacle's position obstacle (eq. 6).
+    horizon
+        The cones are truncated at this time (s).
+    hold_inside_domain
+        Inside an obstacle's disc, its VO is the set of velocities that close in further
+        (instead of every velocity).
+    compiled
+        Use the compiled kernel.
+    """
+
+    radius: float
+    horizon: float
+    hold_inside_domain: bool
+    compiled: bool
+
+    def free(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
+        """Boolean ``(n,)`` for own velocities ``v`` ``(n, 2)`` at position ``p_a``; ``restricted`` ``(m,)``
+        marks the obstacles whose ``V2`` (passing with the obstacle to starboard) is excluded."""
+        radius: float | Array = self.radius
+        if self.hold_inside_domain and len(obstacles):
+            # already inside an obstacle's disc r_A + r_B: its VO is the set of velocities that close in further
+            dist = np.hypot(obstacles.position[:, 0] - p_a[0], obstacles.position[:, 1] - p_a[1])
+            radius = np.minimum(self.radius, 0.999 * dist)
+        if self.compiled:
+            return kernels.free_velocities(p_a, v, obstacles.position, obstacles.velocity, radius, self.horizon, restricted)
+        free = ~in_total_velocity_obstacle(p_a, v, obstacles.position, obstacles.velocity, radius, self.horizon)
+        if restricted.any():
+            side = partition(p_a[None, None, :], v[:, None, :], obstacles.position[None], obstacles.velocity[None])
+            free &= ~((side == V2_PASS_B_TO_STARBOARD) & restricted[None, :]).any(axis=1)
+        return free
+
+
+@dataclass(frozen=True)
+class RiskScreen:
+    """``f_CPA`` of eqs. (14)-(15): from a predicted state, some obstacle, moved linearly to ``t_i``, is within
+    ``d_min`` or in collision risk by CPA (``0 <= t_CPA <= t_max``, ``d_CPA <= d_min``, eq. 5).
+
+    Attributes
+    ----------
+    d_min, t_max
+        Safe distance (m) and latest time to act (s).
+    compiled
+        Use the compiled kernels.
+    """
+
+    d_min: float
+    t_max: float
+    compiled: bool
+
+    def screen(self, prediction: Prediction, obstacles: Obstacles) -> tuple[np.ndarray, Array]:
+        """``f_CPA`` and the predicted smallest future closest approach (m), per predicted candidate ``(n,)``."""
+        t_i, p_i, v_i = prediction
+        if self.compiled:
+            return kernels.screen(p_i, v_i, t_i, obstacles.position, obstacles.velocity, self.d_min, self.t_max)
+        p_obs = obstacles.position[None, :, :] + obstacles.velocity[None, :, :] * t_i[:, None, None]
+        dist = np.hypot(p_i[:, None, 0] - p_obs[..., 0], p_i[:, None, 1] - p_obs[..., 1])
+        t_cpa, d_cpa = cpa(p_i[:, None, :], v_i[:, None, :], p_obs, obstacles.velocity[None, :, :])
+        risk = (dist <= self.d_min) | collision_risk(t_cpa, d_cpa, self.t_max, self.d_min)
+        future = np.where(t_cpa > 0.0, d_cpa, dist)
+        return np.asarray(risk.any(axis=1)), np.asarray(future.min(axis=1))
+
+    def risk_each(
+        self, prediction: Prediction, obstacles: Obstacles, speed: float, heading: float, steady: bool = False
+    ) -> np.ndarray:
+        """Eqs. (14)-(15) for one candidate, per obstacle ``(m,)``.
+
+        Parameters
+        ----------
+        prediction
+            The prediction of the one-row candidate ``speed`` (m/s), ``heading`` (rad).
+        steady
+            Take the candidate's own velocity after the manoeuvre instead of the predicted one.
+        """
+        t_i, p_i, v_i = prediction
+        if steady:
+            v_i = course_velocity(np.array([speed]), np.array([heading]))
+        if self.compiled:
+            return kernels.risk_per_obstacle(
+                p_i[0], v_i[0], float(t_i[0]), obstacles.position, obstacles.velocity, self.d_min, self.t_max
+            )
+        p_obs = obstacles.position + obstacles.velocity * t_i[0]
+        dist = np.hypot(p_i[0, 0] - p_obs[:, 0], p_i[0, 1] - p_obs[:, 1])
+        t_cpa, d_cpa = cpa(p_i[0][None, :], v_i[0][None, :], p_obs, obstacles.velocity)
+        return np.asarray((dist <= self.d_min) | collision_risk(t_cpa, d_cpa, self.t_max, self.d_min))
