@@ -528,6 +528,9 @@ class AvoidanceContext:
         Own hull length (m).
     rng
         Random generator seeded from the scenario.
+    d_min
+        The scenario's safe distance (m, ``Scenario.d_min``, eqs. (5)-(6) of the paper): a policy
+        takes it unless its own parameters give one.
     """
 
     plant: PlantModel
@@ -537,6 +540,7 @@ class AvoidanceContext:
     dt: float
     own_length: float
     rng: np.random.Generator
+    d_min: float = 20.0
 
 
 @dataclass(frozen=True)

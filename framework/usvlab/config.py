@@ -25,7 +25,17 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    create_model,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from .components import VesselState
 from .errors import ConfigError, UnknownComponentError
@@ -243,9 +253,19 @@ class EngineSpec(_Model):
 
 
 class EvaluationSpec(_Model):
-    """How a run is scored (independent of the policy's own tuning)."""
+    """How a run is scored (independent of the policy's own tuning).
 
-    d_min: float = Field(20.0, gt=0.0, description="safe distance of eq. (2), m; below it the run violates safety")
+    ``d_min`` left out (or ``null``) is the scenario's :attr:`Scenario.d_min`: inside a scenario it
+    is then filled with that value, and written back as ``null`` when the scenario is dumped, so
+    that a changed ``Scenario.d_min`` still moves the score.
+    """
+
+    d_min: float = Field(
+        20.0,
+        gt=0.0,
+        description="safe distance of eq. (2) for the score, m; below it the run violates safety. Left out or null: "
+        "the scenario's d_min (a value given here overrides it for the evaluation only)",
+    )
     small_alteration_deg: float = Field(
         30.0,
         gt=0.0,
@@ -264,6 +284,20 @@ class EvaluationSpec(_Model):
         50.0, gt=0.0, description="s; horizon of the collision-risk test (eq. 5) that dates each obstacle's encounter"
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _null_d_min(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "d_min" in data and data["d_min"] is None:
+            data = {k: v for k, v in data.items() if k != "d_min"}  # null: the scenario's
+        return data
+
+    @model_serializer(mode="wrap")
+    def _inherited_d_min_as_null(self, handler: SerializerFunctionWrapHandler) -> Any:
+        out = handler(self)
+        if isinstance(out, dict) and "d_min" in out and "d_min" not in self.model_fields_set:
+            out["d_min"] = None
+        return out
+
 
 class Scenario(_Model):
     """A complete, runnable scenario.  Every field can be overridden from the CLI."""
@@ -273,6 +307,14 @@ class Scenario(_Model):
     duration: float = Field(gt=0.0, description="simulated time, s")
     dt: float = Field(0.1, gt=0.0, description="sampling period T, s")
     seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the random generator handed to the components, 0 to 2**63 - 1")
+    d_min: float = Field(
+        20.0,
+        gt=0.0,
+        description="safe distance d_min, m (Table 2 of the paper): collision risk is d_CPA <= d_min within t_max "
+        "(eq. 5), the velocity-obstacle cones have the radius r_A + r_B >= d_min (eq. 6), and a run below it violates "
+        "safety (eq. 2). The avoidance policy and the evaluation both take it unless they give their own "
+        "(components.avoidance.params.d_min, or safe_radius for sbg_srf; evaluation.d_min)",
+    )
     own_ship: OwnShipSpec
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     components: ComponentsSpec = Field(default_factory=ComponentsSpec)
@@ -299,6 +341,15 @@ class Scenario(_Model):
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"obstacle names must be unique; repeated: {', '.join(dup)}")
+        return self
+
+    @model_validator(mode="after")
+    def _evaluation_takes_d_min(self) -> Scenario:
+        """``evaluation.d_min`` not given: the scenario's, on a copy, still marked as not given (dumped as null)."""
+        if "d_min" not in self.evaluation.model_fields_set:
+            evaluation = self.evaluation.model_copy(update={"d_min": self.d_min})
+            evaluation.model_fields_set.discard("d_min")
+            self.__dict__["evaluation"] = evaluation  # not an assignment: evaluation stays as given (or not)
         return self
 
     @property

@@ -145,6 +145,7 @@ def own_vessel(scenario: Scenario, registry: Registry, rng: np.random.Generator)
         limits=Limits(e.max_speed, e.max_yaw_rate),
         seed=rng,
         compiled_rollout=e.compiled_rollout,
+        d_min=scenario.d_min,
     )
 
 
@@ -154,7 +155,12 @@ def traffic_model(scenario: Scenario, registry: Registry, rng: np.random.Generat
     spec = scenario.component("traffic")
     traffic = registry.build(TrafficModel, spec.kind, spec.params)
     make_vessel = vessel_factory(
-        registry, e.integrator, scenario.dt, Limits(e.max_speed, e.max_yaw_rate), compiled_rollout=e.compiled_rollout
+        registry,
+        e.integrator,
+        scenario.dt,
+        Limits(e.max_speed, e.max_yaw_rate),
+        compiled_rollout=e.compiled_rollout,
+        d_min=scenario.d_min,
     )
     call("traffic", 0.0, traffic.bind, TrafficContext(scenario.dt, scenario.own_ship.length, make_vessel))
     call("traffic", 0.0, traffic.reset, scenario.obstacle_states(), rng)

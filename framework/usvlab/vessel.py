@@ -202,6 +202,7 @@ def avoidance_context(
     rng: np.random.Generator | None = None,
     *,
     compiled_rollout: bool = True,
+    d_min: float = 20.0,
 ) -> AvoidanceContext:
     """The context a policy is reset with.
 
@@ -222,6 +223,8 @@ def avoidance_context(
         Generator handed to the policy (default: seeded with 0).
     compiled_rollout
         Use a plugin's compiled rollout when one is offered; otherwise the reference.
+    d_min
+        The scenario's safe distance (m), :attr:`AvoidanceContext.d_min`.
     """
     integrate_fn = INTEGRATORS[integrator]
 
@@ -230,7 +233,7 @@ def avoidance_context(
 
     fast = registry.closed_loop_rollout(plant, controller, integrator) if compiled_rollout else None
     rollout: ClosedLoopRollout = fast if fast is not None else ReferenceRollout(controller, integrate)
-    return AvoidanceContext(plant, controller, integrate, rollout, dt, own_length, rng or np.random.default_rng(0))
+    return AvoidanceContext(plant, controller, integrate, rollout, dt, own_length, rng or np.random.default_rng(0), d_min)
 
 
 class ClosedLoopVessel:
@@ -422,10 +425,12 @@ def build_vessel(
     seed: int | np.random.Generator,
     compiled_rollout: bool = True,
     component_prefix: str = "",
+    d_min: float = 20.0,
 ) -> ClosedLoopVessel:
     """Build a :class:`ClosedLoopVessel` from component choices ``{family: {kind, params}}``.
 
-    ``components`` must hold ``plant``, ``guidance``, ``avoidance`` and ``controller``.
+    ``components`` must hold ``plant``, ``guidance``, ``avoidance`` and ``controller``; ``d_min`` is the
+    scenario's safe distance (m) handed to the policy in its context.
     """
 
     def choice(family: str) -> tuple[str, Mapping[str, Any]]:
@@ -438,7 +443,9 @@ def build_vessel(
     avoidance = registry.build(AvoidancePolicy, *choice("avoidance"))
     controller.bind(plant)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    context = avoidance_context(registry, plant, controller, integrator, dt, state.length, rng, compiled_rollout=compiled_rollout)
+    context = avoidance_context(
+        registry, plant, controller, integrator, dt, state.length, rng, compiled_rollout=compiled_rollout, d_min=d_min
+    )
     return ClosedLoopVessel(
         state.name,
         plant=plant,
@@ -455,10 +462,11 @@ def build_vessel(
 
 
 def vessel_factory(
-    registry: Registry, integrator: str, dt: float, limits: Limits, *, compiled_rollout: bool = True
+    registry: Registry, integrator: str, dt: float, limits: Limits, *, compiled_rollout: bool = True, d_min: float = 20.0
 ) -> VesselFactory:
     """The :class:`usvlab.VesselFactory` a traffic model's context carries: vessels built with the run's
-    integrator, sampling period and limits, their errors named ``traffic <name> <family>``."""
+    integrator, sampling period, limits and safe distance ``d_min`` (m), their errors named
+    ``traffic <name> <family>``."""
 
     def make_vessel(
         state: VesselState, route: Array, speed: float, components: Mapping[str, ComponentChoice], seed: int
@@ -475,6 +483,7 @@ def vessel_factory(
             seed=seed,
             compiled_rollout=compiled_rollout,
             component_prefix=f"traffic {state.name} ",
+            d_min=d_min,
         )
 
     return make_vessel

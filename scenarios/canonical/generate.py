@@ -4,6 +4,7 @@ The own ship (the paper's USV, 8 m) starts at the origin heading north at 5 m/s 
 route to (600, 0). Every target would meet the own ship's nominal position (250, 0) at t = 50 s
 if nobody manoeuvred: a collision course by construction, with the targets of a combination all
 converging on the same point. Targets start 250 m from that point at 5 m/s (closer when slower).
+The safe distance is the paper's ``d_min = 20 m`` (:data:`D_MIN`), stated once at the top level.
 
 Each encounter is named by its parts; each part is an encounter type from the own ship's view
 and the target's course (deg, clockwise from north) and speed (m/s):
@@ -29,6 +30,8 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 MEET, T_MEET, OWN_SPEED = (250.0, 0.0), 50.0, 5.0
+#: The safe distance d_min (m, Table 2), stated once: the policy and the evaluation take it.
+D_MIN = 20.0
 
 #: part -> (target course deg, speed m/s, encounter type, own role, what COLREGs ask of the own ship)
 PARTS: dict[str, tuple[float, float, str, str, str]] = {
@@ -96,6 +99,7 @@ def scenario(parts: tuple[str, ...]) -> tuple[str, dict[str, object], str]:
         "description": "; ".join(f"T{i + 1} {PARTS[p][2]} (own role {PARTS[p][3]})" for i, p in enumerate(parts)),
         "duration": 200.0,
         "dt": 0.1,
+        "d_min": D_MIN,
         "own_ship": {"position": [0.0, 0.0], "heading": 0.0, "speed": OWN_SPEED, "waypoints": [[0.0, 0.0], [600.0, 0.0]]},
         "obstacles": [target(p, i) for i, p in enumerate(parts)],
         "components": {"avoidance": {"kind": "pvo"}},

@@ -8,6 +8,7 @@ description: T1 crossing_give_way (own role give_way); T2 crossing_stand_on (own
   stand_on)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

@@ -6,6 +6,7 @@ name: give_way_315
 description: T1 crossing_give_way (own role give_way)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

@@ -6,6 +6,7 @@ name: head_on
 description: T1 head_on (own role give_way)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

@@ -7,6 +7,7 @@ name: head_on__stand_on_090
 description: T1 head_on (own role give_way); T2 crossing_stand_on (own role stand_on)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

@@ -6,6 +6,7 @@ name: overtaking
 description: T1 overtaking (own role overtaking)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

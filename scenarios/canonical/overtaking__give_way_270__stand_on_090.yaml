@@ -9,6 +9,7 @@ description: T1 overtaking (own role overtaking); T2 crossing_give_way (own role
   T3 crossing_stand_on (own role stand_on)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

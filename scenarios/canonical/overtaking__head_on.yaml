@@ -7,6 +7,7 @@ name: overtaking__head_on
 description: T1 overtaking (own role overtaking); T2 head_on (own role give_way)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

@@ -6,6 +6,7 @@ name: stand_on_045
 description: T1 crossing_stand_on (own role stand_on)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

@@ -8,6 +8,7 @@ description: T1 crossing_stand_on (own role stand_on); T2 crossing_give_way (own
   give_way)
 duration: 200.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [0.0, 0.0]
   heading: 0.0

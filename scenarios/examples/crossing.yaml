@@ -3,6 +3,7 @@
 name: crossing
 duration: 100.0          # s of simulated time
 dt: 0.1                  # s, sampling period T
+d_min: 20.0              # m, safe distance (eqs. 2, 5-6): the evaluation's (and any policy's)
 own_ship:
   position: [-100.0, 100.0]   # [north, east] m
   heading: 0.0                 # rad, clockwise from north

@@ -4,6 +4,7 @@ name: reciprocal_head_on
 description: "Table 3 head-on, the OV running the same PVO stack"
 duration: 100.0
 dt: 0.1
+d_min: 20.0     # m, safe distance: both vessels' PVO and the evaluation take it
 own_ship:
   position: [-100.0, 100.0]
   heading: 0.0

@@ -7,6 +7,7 @@ name: crossing
 description: "Table 3, crossing encounter (Fig. 16)"
 duration: 100.0
 dt: 0.1                       # s, sampling period T (Table 2)
+d_min: 20.0                   # m, safe distance (Table 2; eqs. 2, 5-6): the policy and the evaluation take it
 own_ship:                     # USV, Table 3
   position: [-100.0, 100.0]   # [north, east] m
   heading: 0.0                 # rad, clockwise from north
@@ -25,9 +26,8 @@ components:
   guidance:   {kind: los, params: {lookahead: 40.0, acceptance_radius: 10.0}}   # Table 2
   avoidance:                              # PVO with the Table 2 design parameters
     kind: pvo
-    params: {d_min: 20.0, t_max: 50.0, own_domain_radius: 8.0, speed_min: 0.0, speed_max: 8.0,
+    params: {t_max: 50.0, own_domain_radius: 8.0, speed_min: 0.0, speed_max: 8.0,
              course_window: 1.57, alpha: 8.0, beta: 4.0, gamma: 20.0}
   controller: {kind: pd, params: {K_pu: 0.1, K_ppsi: 5.0, K_dpsi: 1.0}}        # Table 2
 evaluation:
-  d_min: 20.0
   snapshot_times: [0.0, 10.0, 20.0, 30.0, 45.0]

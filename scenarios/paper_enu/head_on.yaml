@@ -7,6 +7,7 @@ name: head_on_enu
 description: "Table 3, head-on encounter (Fig. 14), ENU reading of the paper's frame"
 duration: 100.0
 dt: 0.1
+d_min: 20.0
 own_ship:
   position: [100.0, -100.0]   # [north, east] m  (paper: [-100.0, 100.0])
   heading: 1.570796326795   # rad clockwise from north (paper: 0.000000 rad from east)
@@ -25,9 +26,8 @@ components:
   guidance:   {kind: los, params: {lookahead: 40.0, acceptance_radius: 10.0}}   # Table 2
   avoidance:                              # PVO with the Table 2 design parameters
     kind: pvo
-    params: {d_min: 20.0, t_max: 50.0, own_domain_radius: 8.0, speed_min: 0.0, speed_max: 8.0,
+    params: {t_max: 50.0, own_domain_radius: 8.0, speed_min: 0.0, speed_max: 8.0,
              course_window: 1.57, alpha: 8.0, beta: 4.0, gamma: 20.0}
   controller: {kind: pd, params: {K_pu: 0.1, K_ppsi: 5.0, K_dpsi: 1.0}}        # Table 2
 evaluation:
-  d_min: 20.0
   snapshot_times: [0.0, 15.0, 25.0, 35.0, 50.0]
