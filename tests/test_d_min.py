@@ -29,7 +29,7 @@ def test_bundled_scenarios_state_d_min_once():
     root = HEAD_ON.parents[1]
     for path in sorted(root.glob("*/*.yaml")):
         data = read_config_file(path)
-        if "base" in data:  # a Monte-Carlo spec: its base scenario states it
+        if "own_ship" not in data:  # not a scenario (a Monte-Carlo spec takes its base scenario's, a variants file)
             continue
         assert data.get("d_min") == 20.0, path
         assert "d_min" not in (data.get("evaluation") or {}), path
