@@ -30,9 +30,8 @@ from .errors import UsvlabError
 from .metrics import compute_metrics
 from .registry import Registry, default_registry
 from .result import RunResult, json_safe
-from .storage import atomic_path, atomic_write_json, folder_lock
+from .storage import atomic_write_json, folder_lock
 from .study import StudyResult, parse_vary, previous_invocations, run_study
-from .tables import metrics_frame
 
 #: The paper's scenarios in its order (Tables 3-4).
 PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
@@ -252,93 +251,38 @@ def montecarlo(
     return outcomes, summary, out
 
 
-def _ablation_variants() -> dict[str, tuple[str, dict[str, Any]]]:
-    from usvlab_avoidance.vo import SearchParams
-
-    literal = SearchParams.paper_literal()
-    persistence = {**literal, "decision": "persistent", "handback": "clear", "handback_requires_opening": False}
-    return {
-        "vo, paper-literal": ("vo", literal),
-        "vo, persistence only": ("vo", persistence),
-        "vo (defaults)": ("vo", {}),
-        "pvo, paper-literal": ("pvo", literal),
-        "pvo, persistence only": ("pvo", persistence),
-        "pvo, hand back once past": ("pvo", {"handback_requires_opening": True}),
-        "pvo (defaults)": ("pvo", {}),
-        "sbg_srf (defaults)": ("sbg_srf", {}),
-    }
-
-
 def ablation(
     out_dir: str | Path = "runs/ablation",
     *,
     registry: Registry | None = None,
     workers: int | None = None,
+    progress: Any = None,
 ) -> pd.DataFrame:
     """The decision ablation: the paper's four scenarios and the canonical suite, per variant of the policies.
 
-    Variants (:func:`_ablation_variants`): the paper read literally (a search at every sample,
-    Step 1 duties, raw cost, zero margin), the same with persistent decisions and the hand-back
-    with hysteresis only, and the defaults, for ``vo`` and ``pvo``; ``pvo`` with the defaults but
-    handing back only once the avoided vessels are past and opening; ``sbg_srf`` with its defaults.
-    Writes every run under ``out_dir/runs``, ``ablation.csv`` (one row per run) and
-    ``ablation.md`` (one row per scenario set and variant); returns the summary.
+    The variants are the bundled policies file :data:`usvlab.defaults.ABLATION_VARIANTS`: the
+    paper read literally (a search at every sample, Step 1 duties, raw cost, zero margin), the
+    same with persistent decisions and the hand-back with hysteresis only, and the defaults, for
+    ``vo`` and ``pvo``; ``pvo`` with the defaults but handing back only once the avoided vessels
+    are past and opening; ``sbg_srf`` with its defaults.  Writes the result store (every run under
+    ``out_dir/runs``), ``ablation.csv`` (one row per run) and ``ablation.md`` (one row per scenario
+    set and variant); returns the summary.
     """
-    from .batch import Job, execute
-    from .templates import list_templates
+    from .defaults import ABLATION_VARIANTS
+    from .templates import bundled_file, list_templates
+    from .variants import parse_variants
 
     registry = _registry(registry)
-    out = Path(out_dir)
     templates = list_templates()
-    sets = {
+    names = {
         "paper (Tables 3-4)": [f"paper/{n}" for n in PAPER_ORDER],
         "canonical suite": sorted(n for n in templates if n.startswith("canonical/")),
     }
-    jobs, labels = [], []
-    for set_name, names in sets.items():
-        for name in names:
-            base = load_scenario(templates[name], registry=registry)
-            for label, (policy, params) in _ablation_variants().items():
-                sc = base.with_component("avoidance", policy, None, registry=registry)
-                sc = sc.with_component("avoidance", policy, {**sc.component("avoidance").params, **params}, registry=registry)
-                slug = label.replace(", ", "_").replace(" ", "_").replace("(", "").replace(")", "")
-                jobs.append(Job(base.name, policy, out / "runs" / slug / name.replace("/", "_"), scenario=sc))
-                labels.append((set_name, label))
-    outcomes = execute(jobs, registry, workers=workers or default_workers(), figures=False)
-    runs = metrics_frame(outcomes)
-    runs.insert(0, "variant", [lb for _, lb in labels])
-    runs.insert(0, "set", [s for s, _ in labels])
-    with atomic_path(out / "ablation.csv") as tmp:
-        runs.to_csv(tmp, index=False)
-    summary = summarise_ablation(runs)
-    from .storage import atomic_write_text
-
-    atomic_write_text(out / "ablation.md", str(summary.to_markdown(index=False, floatfmt=".2f")) + "\n")
-    return summary
-
-
-def summarise_ablation(runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per scenario set and variant: safety, alterations, searches, time avoiding, goals."""
-    rows = []
-    for (set_name, variant), g in runs.groupby(["set", "variant"], sort=False):
-        ok = g[g["status"] == "ok"]
-        rows.append(
-            {
-                "scenarios": set_name,
-                "variant": variant,
-                "runs": len(g),
-                "failed": int((g["status"] != "ok").sum()),
-                "min dist [m]": float(ok["min_distance"].min()),
-                "below d_min": int(ok["safety_violated"].sum()),
-                "collisions": int(ok["collided"].sum()),
-                "alterations (mean, max)": f"{ok['course_alterations'].mean():.1f}, {int(ok['course_alterations'].max())}",
-                "small (mean)": round(float(ok["small_alterations"].mean()), 1),
-                "searches (mean)": round(float(ok["searches"].mean()), 1),
-                "avoiding [s] (mean)": round(float(ok["time_in_avoidance"].mean()), 1),
-                "goal reached": f"{int(ok['reached_goal'].sum())}/{len(g)}",
-            }
-        )
-    return pd.DataFrame(rows)
+    sets = {k: [load_scenario(templates[n], registry=registry) for n in v] for k, v in names.items()}
+    variants = parse_variants([str(bundled_file(ABLATION_VARIANTS))], registry)
+    out = Path(out_dir)
+    with folder_lock(out):
+        return study.ablation(sets, variants, out, registry=registry, workers=workers or default_workers(), progress=progress)
 
 
 #: What :func:`batch` returns (the study pipeline's result).

@@ -385,3 +385,63 @@ def paper(
         summary = pd.concat(frames, ignore_index=True) if frames else metrics_frame([])
         write_tables(summary, out_dir, "summary")
     return outcomes, summary
+
+
+def ablation(
+    sets: Mapping[str, Sequence[Scenario]],
+    variants: Sequence[Variant],
+    out_dir: Path,
+    *,
+    registry: Registry,
+    workers: int = 1,
+    progress: Callable[[int, int, int], None] | None = None,
+) -> pd.DataFrame:
+    """Every scenario of every set with every variant, as one study; ``ablation.csv`` (one row per run)
+    and ``ablation.md`` (one row per set and variant, :func:`summarise_ablation`); returns the summary.
+
+    A scenario's name is prefixed with its set's position (``s1__head_on``) so that two sets may hold
+    scenarios of one name.
+    """
+    out_dir = Path(out_dir)
+    scenarios = [
+        (set_name, sc.with_changes({"name": f"s{i}__{sc.name}"}, registry=registry))
+        for i, (set_name, members) in enumerate(sets.items(), 1)
+        for sc in members
+    ]
+    jobs = build_jobs(scenarios, variants, registry, store_dir=out_dir)
+    res = run_study(
+        jobs, out_dir, registry, variants=variants, workers=workers, progress=progress, record={"command": "ablation"}
+    )
+    titles = {v.label: v.title for v in variants}
+    runs = metrics_frame(res.outcomes)
+    runs.insert(0, "variant", [titles[o.avoidance] for o in res.outcomes])
+    runs.insert(0, "set", [j.tags["suite"] for j in jobs])
+    with atomic_path(out_dir / "ablation.csv") as tmp:
+        runs.to_csv(tmp, index=False)
+    summary = summarise_ablation(runs)
+    atomic_write_text(out_dir / "ablation.md", str(summary.to_markdown(index=False, floatfmt=".2f")) + "\n")
+    return summary
+
+
+def summarise_ablation(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per scenario set and variant: safety, alterations, searches, time avoiding, goals."""
+    rows = []
+    for (set_name, label), g in runs.groupby(["set", "variant"], sort=False):
+        ok = g[g["status"] == "ok"]
+        rows.append(
+            {
+                "scenarios": set_name,
+                "variant": label,
+                "runs": len(g),
+                "failed": int((g["status"] != "ok").sum()),
+                "min dist [m]": float(ok["min_distance"].min()),
+                "below d_min": int(ok["safety_violated"].sum()),
+                "collisions": int(ok["collided"].sum()),
+                "alterations (mean, max)": f"{ok['course_alterations'].mean():.1f}, {int(ok['course_alterations'].max())}",
+                "small (mean)": round(float(ok["small_alterations"].mean()), 1),
+                "searches (mean)": round(float(ok["searches"].mean()), 1),
+                "avoiding [s] (mean)": round(float(ok["time_in_avoidance"].mean()), 1),
+                "goal reached": f"{int(ok['reached_goal'].sum())}/{len(g)}",
+            }
+        )
+    return pd.DataFrame(rows)

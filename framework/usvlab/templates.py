@@ -1,9 +1,10 @@
 """Scenario templates: the YAML files of the repository's ``scenarios/`` folder.
 
 A template is named by its path below ``scenarios/`` without the suffix, e.g.
-``paper/head_on``.  ``scenarios/montecarlo/`` holds Monte-Carlo batch specs,
-not scenarios, and is not listed.  Installed wheels carry the folder as package data; a
-source checkout reads it in place.
+``paper/head_on``.  ``scenarios/montecarlo/`` holds Monte-Carlo batch specs and
+``scenarios/ablation/`` the ablation's policies file: not scenarios, so not listed
+(:func:`bundled_file` finds them).  Installed wheels carry the folder as package data; a source
+checkout reads it in place.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 from .errors import UsvlabError
 
 SUFFIXES = (".yaml", ".yml", ".toml")
-NOT_SCENARIOS = ("montecarlo",)
+NOT_SCENARIOS = ("montecarlo", "ablation")
 
 
 def scenarios_root() -> Path:
@@ -36,6 +37,14 @@ def list_templates() -> dict[str, Path]:
         for p in sorted(root.rglob("*"))
         if p.suffix in SUFFIXES and p.is_file() and p.relative_to(root).parts[0] not in NOT_SCENARIOS
     }
+
+
+def bundled_file(name: str) -> Path:
+    """A bundled file that is not a template, by its path below ``scenarios/`` (e.g. ``ablation/variants.yaml``)."""
+    path = scenarios_root() / name
+    if not path.is_file():
+        raise UsvlabError(f"no bundled file {name!r} in {scenarios_root()}")
+    return path
 
 
 def template_path(name: str) -> Path:

@@ -6,7 +6,7 @@ A variant is a label, a policy kind and parameters over the scenario's own::
     --avoidance 'pvo,pvo_d30=pvo:{d_min: 30},vo'   # a labelled variant with parameters (YAML flow mapping)
     --avoidance variants.yaml                   # a policies file (below), alone or among other items
 
-A policies file maps labels to a kind, or to ``{kind, params}``::
+A policies file maps labels to a kind, or to ``{kind, params, description}``::
 
     pvo: pvo
     pvo_d30: {kind: pvo, params: {d_min: 30}}
@@ -51,11 +51,19 @@ class Variant:
         The avoidance policy's kind.
     params
         Parameters over the scenario's own (or the kind's defaults); empty for a bare kind.
+    description
+        A title for tables (a policies file's ``description``); not part of :attr:`hash`.
     """
 
     label: str
     kind: str
     params: Mapping[str, Any] = field(default_factory=dict)
+    description: str = field(default="", compare=False)
+
+    @property
+    def title(self) -> str:
+        """The description given in a policies file, else the label (for tables)."""
+        return self.description or self.label
 
     @property
     def hash(self) -> str:
@@ -77,6 +85,7 @@ class _FileEntry(BaseModel):
 
     kind: str = Field(description="the avoidance policy's kind")
     params: dict[str, Any] = Field(default_factory=dict, description="parameters over the scenario's own or the defaults")
+    description: str = Field("", description="a title for tables")
 
 
 def split_items(text: str) -> list[str]:
@@ -130,7 +139,7 @@ def _from_file(path: Path) -> list[Variant]:
             e = _FileEntry.model_validate(entry)
         except ValidationError as exc:
             raise ConfigError(str(path), validation_problems(exc, _FileEntry, prefix=(label,))) from None
-        out.append(Variant(str(label), e.kind, e.params))
+        out.append(Variant(str(label), e.kind, e.params, e.description))
     if not out:
         raise UsvlabError(f"{path}: the policies file names no variant")
     return out
