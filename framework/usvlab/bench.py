@@ -25,7 +25,6 @@
 from __future__ import annotations
 
 import functools
-import math
 import os
 import platform
 import statistics
@@ -35,11 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from .components import AvoidancePolicy, GuidanceCommand, Obstacles
-from .integrators import semi_implicit_euler
-from .kinematics import course_velocity
+from .components import AvoidancePolicy
+from .defaults import DEFAULT_POLICIES, SUITE_GENERATOR
 from .registry import Registry, default_registry
-from .rollout import ReferenceRollout
 from .vessel import bound_policy
 
 
@@ -59,18 +56,6 @@ def _policy(registry: Registry, name: str, **params: Any) -> AvoidancePolicy:
     return bound_policy(registry, name, params)
 
 
-def crossing_traffic(m: int, rng: np.random.Generator) -> Obstacles:
-    """``m`` obstacles on collision courses with a ship at the origin heading north at 4 m/s."""
-    own_v = np.array([4.0, 0.0])
-    t_hit = rng.uniform(15.0, 45.0, m)
-    meet = own_v[None, :] * t_hit[:, None] + rng.normal(0.0, 5.0, (m, 2))
-    course = rng.uniform(-math.pi, math.pi, m)
-    speed = rng.uniform(1.0, 5.0, m)
-    vel = course_velocity(speed, course)
-    pos = meet - vel * t_hit[:, None]
-    return Obstacles(tuple(f"OB{i}" for i in range(m)), pos, vel, np.full(m, 8.0))
-
-
 def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
     """Monte-Carlo batch throughput with ``pvo`` (runs per wall second), serial and on every core."""
     import tempfile
@@ -79,7 +64,7 @@ def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
     from .batch import default_workers
     from .montecarlo import MonteCarloSpec, run_batch
 
-    spec = MonteCarloSpec(name="bench", base="paper/head_on", runs=n_samples, seed=1, policies=["pvo"])
+    spec = MonteCarloSpec(name="bench", base="paper/head_on", runs=n_samples, seed=1, policies=[DEFAULT_POLICIES[0]])
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         run_batch(spec.model_copy(update={"runs": 1}), Path(tmp) / "warm-up", registry=registry, workers=1)
@@ -102,7 +87,7 @@ def suite_batch(n_scenarios: int, policies: tuple[str, ...], workers: int, regis
 
     with tempfile.TemporaryDirectory() as tmp:
         suite = Path(tmp) / "suite"
-        generate("colreg", suite, count=n_scenarios, seed=2026, params={"targets": [1, 2]}, registry=registry)
+        generate(SUITE_GENERATOR, suite, count=n_scenarios, seed=2026, params={"targets": [1, 2]}, registry=registry)
         t0 = time.perf_counter()
         res = batch([suite], Path(tmp) / "store", policies=policies, workers=workers, registry=registry)
         wall = time.perf_counter() - t0
@@ -119,43 +104,10 @@ def suite_batch(n_scenarios: int, policies: tuple[str, ...], workers: int, regis
 def run_benchmarks(quick: bool = False, registry: Registry | None = None, large: int = 0) -> dict[str, Any]:
     """Measure and return the figures described in the module docstring."""
     registry = registry or default_registry()
-    min_time = 0.2 if quick else 1.0
-    pvo: Any = _policy(registry, "pvo")  # the built-in pvo: its grid is read below
-    ctx = pvo.context
-    plant, ctl, fast = ctx.plant, ctx.controller, ctx.rollout
-    eta0, nu0 = np.array([0.0, 0.0, 0.3]), np.array([4.0, 0.1, 0.02])
-    speeds = pvo.grid_speeds
-    courses = eta0[2] + pvo.grid_offsets
-    tol, cap = math.radians(1.0), 150
-    out: dict[str, Any] = {"grid_candidates": len(speeds)}
-
-    if not isinstance(fast, ReferenceRollout):
-        fast(eta0, nu0, speeds, courses, 0.1, tol, cap)  # compile / load the cache
-        sec, res = _timeit(lambda: fast(eta0, nu0, speeds, courses, 0.1, tol, cap), min_time)
-        out["pvo_candidate_steps_per_s"] = res.steps / sec
-        out["pvo_rollout_ms"] = 1e3 * sec
-        out["candidate_steps_per_rollout"] = res.steps
-    reference = ReferenceRollout(ctl, lambda e, n, tau, h: semi_implicit_euler(plant, e, n, tau, h))
-    sec, res = _timeit(lambda: reference(eta0, nu0, speeds, courses, 0.1, tol, cap), min_time, 2)
-    out["pvo_reference_candidate_steps_per_s"] = res.steps / sec
-    if "pvo_candidate_steps_per_s" in out:
-        out["compiled_speedup"] = out["pvo_candidate_steps_per_s"] / out["pvo_reference_candidate_steps_per_s"]
-
-    every_sample = {"decision": "every_sample", "handback": "immediate", "colreg_duties": "paper"}
-    searching = _policy(registry, "pvo", **every_sample)
-    pvo_ex = _policy(registry, "pvo", exhaustive_search=True, **every_sample)
-    rng = np.random.default_rng(1)
-    own_eta, own_nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
-    cmd = GuidanceCommand(np.array([4.0]), np.array([0.0]), np.zeros(1), np.zeros(1))
-    out["pvo_decision_ms"], out["pvo_decision_exhaustive_ms"], out["pvo_decision_mode"] = {}, {}, {}
-    out["pvo_kept_decision_ms"] = {}
-    for m in (1, 4, 16, 64):
-        obs = crossing_traffic(m, rng)
-        for pol, key in ((searching, "pvo_decision_ms"), (pvo_ex, "pvo_decision_exhaustive_ms"), (pvo, "pvo_kept_decision_ms")):
-            pol.decide(0.0, own_eta, own_nu, obs, cmd)
-            sec, dec = _timeit(functools.partial(pol.decide, 0.0, own_eta, own_nu, obs, cmd), min_time / 2)
-            out[key][str(m)] = 1e3 * sec
-        out["pvo_decision_mode"][str(m)] = dec.mode
+    out: dict[str, Any] = {}
+    policy = functools.partial(bound_policy, registry)
+    for figures in registry.plugin_manager.hook.usvlab_benchmarks(registry=registry, quick=quick, policy=policy):
+        out.update(figures or {})
 
     from .api import run
     from .config import load_scenario
@@ -163,8 +115,9 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None, large:
 
     table4 = load_scenario(template_path("paper/multi_vessel"), registry=registry)
     rtf: dict[str, float] = {}
-    for name in ("pvo", "vo", "sbg_srf", "none"):
-        if quick and name != "pvo":
+    first = DEFAULT_POLICIES[0]
+    for name in registry.names("avoidance"):  # every registered policy, the default one alone when quick
+        if quick and name != first:
             continue
         sc = table4.with_component("avoidance", name, registry=registry)
         run(sc, registry=registry)  # warm-up
@@ -173,12 +126,12 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None, large:
             m_ = run(sc, registry=registry).metrics
             vals.append(m_.sim_time / m_.wall_time)
         rtf[name] = statistics.median(vals)
-    out["realtime_factor_multi_vessel"] = rtf["pvo"]
+    out["realtime_factor_multi_vessel"] = rtf[first]
     out["realtime_factor_multi_vessel_by_policy"] = rtf
     out["batch"] = batch_throughput(4 if quick else 16, registry)
     n_suite = 10 if quick else 100
-    suite_batch(2, ("pvo",), 1, registry)  # warm-up: compiled kernels and caches
-    per_workers = {w: suite_batch(n_suite, ("pvo",), w, registry) for w in (1, 2)}
+    suite_batch(2, (first,), 1, registry)  # warm-up: compiled kernels and caches
+    per_workers = {w: suite_batch(n_suite, (first,), w, registry) for w in (1, 2)}
     out["batch_runs_per_s"] = {f"workers_{w}": r["runs_per_s"] for w, r in per_workers.items()}
     out["batch_scaling_2_workers"] = per_workers[2]["runs_per_s"] / per_workers[1]["runs_per_s"]
     out["store_overhead_ms_per_run"] = max(r["store_overhead_ms_per_run"] for r in per_workers.values())
@@ -186,7 +139,7 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None, large:
     if large:
         from .batch import default_workers
 
-        out["large_batch"] = suite_batch(large, ("pvo", "vo", "sbg_srf"), default_workers(), registry)
+        out["large_batch"] = suite_batch(large, DEFAULT_POLICIES, default_workers(), registry)
     import numba
 
     out["machine"] = {

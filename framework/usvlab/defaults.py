@@ -13,6 +13,8 @@ from __future__ import annotations
 DEFAULT_POLICIES: tuple[str, ...] = ("pvo", "vo", "sbg_srf")
 #: The policies of ``usvlab sweep``: the two velocity-obstacle methods whose parameters a sweep varies.
 SWEEP_POLICIES: tuple[str, ...] = ("pvo", "vo")
+#: The scenario generator of the suites ``usvlab bench`` times batches on.
+SUITE_GENERATOR = "colreg"
 #: The scenario generator that draws the samples of ``usvlab montecarlo``.
 MONTE_CARLO_GENERATOR = "random_encounters"
 #: The bundled policies file (a template folder's file, see :mod:`usvlab.templates`) holding the

@@ -19,13 +19,14 @@ Which family each registration hook belongs to is declared once, in :mod:`usvlab
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
     from .components import AvoidancePolicy, ClosedLoopRollout, Controller, GuidanceLaw, PlantModel, TrafficModel
     from .extensions import Executor, Metric, ScenarioGenerator
+    from .registry import Registry
 
 PROJECT = "usvlab"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -106,4 +107,18 @@ def usvlab_closed_loop_rollout(plant: PlantModel, controller: Controller, integr
     :class:`usvlab.rollout.ReferenceRollout`.  Stops at the first non-``None`` result.  Without
     an answer (or with ``engine.compiled_rollout: false``) the policy's context carries the
     vectorised reference rollout through the plant and controller batch interfaces.
+    """
+
+
+@hookspec
+def usvlab_benchmarks(
+    registry: Registry, quick: bool, policy: Callable[[str, dict[str, Any]], AvoidancePolicy]
+) -> dict[str, Any] | None:
+    """Figures of the plugin's own hot paths, for ``usvlab bench`` (never asserted by tests).
+
+    Called once per ``usvlab bench`` with the registry of the run, whether a short measurement is
+    asked for, and ``policy(kind, params)``, which gives an avoidance policy reset for a run of the
+    default own ship (its context holds the plant, controller and rollout); return ``{name:
+    figure}`` (numbers, or mappings of numbers), or ``None``.  The figures of every plugin are
+    merged into the command's JSON, so name them after what they measure (``pvo_decision_ms``).
     """

@@ -13,11 +13,12 @@ from collections.abc import Callable
 import usvlab
 from usvlab import AvoidancePolicy
 
+from .bench import usvlab_benchmarks
 from .passthrough import NoAvoidance
 from .sbg_srf import SBGSRF
 from .vo import PVO, VO
 
-__all__ = ["PVO", "SBGSRF", "VO", "NoAvoidance"]
+__all__ = ["PVO", "SBGSRF", "VO", "NoAvoidance", "usvlab_benchmarks"]
 
 
 @usvlab.hookimpl
