@@ -20,9 +20,8 @@ from pathlib import Path
 import pytest
 
 from usvlab.errors import UsvlabError
-from usvlab.extensions import ScenarioGenerator
 from usvlab.storage import LOCK_NAME, MAX_NAME_BYTES, atomic_write_text, check_no_links, child_path, folder_lock
-from usvlab.suite import GENERATED_MARK, MAX_SCENARIOS, generated
+from usvlab.suite import GENERATED_MARK, MAX_SCENARIOS, bound_generator, generated
 
 ROOT = Path(__file__).resolve().parents[1]
 CROSSING = ROOT / "scenarios" / "examples" / "crossing.yaml"
@@ -329,7 +328,7 @@ def test_a_generator_of_the_list_contract_still_works(usvlab_cmd, work, plugin_e
 
 @pytest.mark.parametrize("kind", ["colreg", "random_encounters"])
 def test_the_built_in_generators_draw_one_scenario_at_a_time(shared_registry, kind):
-    gen = shared_registry.build(ScenarioGenerator, kind, {})
+    gen = bound_generator(shared_registry, kind, {})
     t0 = time.monotonic()
     first = list(itertools.islice(gen.iter_scenarios(MAX_SCENARIOS, 3, shared_registry), 2))
     assert time.monotonic() - t0 < 30  # two drawn, not a million

@@ -13,9 +13,8 @@ from hypothesis import strategies as st
 from usvlab.colregs import Encounter, classify
 from usvlab.cpa import cpa
 from usvlab.errors import ConfigError, UsvlabError
-from usvlab.extensions import ScenarioGenerator
 from usvlab.kinematics import course_velocity, relative_bearing
-from usvlab.suite import expand
+from usvlab.suite import bound_generator, expand
 from usvlab_generators import DEFAULT_RANGES, ENCOUNTER_TYPES, in_bearing_range, target_start
 
 
@@ -43,7 +42,7 @@ def test_target_start_meets_the_own_ship_as_stated(psi, course_rel, ratio, tcpa,
 
 @given(seed=st.integers(0, 10_000), kind=st.sampled_from(ENCOUNTER_TYPES))
 def test_each_generated_target_is_of_its_stated_type_and_ranges(shared_registry, seed, kind):
-    gen = shared_registry.build(ScenarioGenerator, "colreg", {"types": [kind], "tcpa": [40, 70], "dcpa": [0, 10]})
+    gen = bound_generator(shared_registry, "colreg", {"types": [kind], "tcpa": [40, 70], "dcpa": [0, 10]})
     (sc,) = gen.generate(1, seed, shared_registry)
     own, (tgt,) = sc.own_ship, sc.obstacles
     p_a = np.asarray(own.position)
@@ -69,7 +68,7 @@ def test_bearing_ranges_wrap_through_north():
 
 
 def test_multi_target_mixes_and_determinism(shared_registry):
-    gen = shared_registry.build(ScenarioGenerator, "colreg", {"targets": [2, 3]})
+    gen = bound_generator(shared_registry, "colreg", {"targets": [2, 3]})
     a, b = gen.generate(6, 11, shared_registry), gen.generate(6, 11, shared_registry)
     assert [s.model_dump() for s in a] == [s.model_dump() for s in b]
     assert all(2 <= len(s.obstacles) <= 3 for s in a)
@@ -92,7 +91,7 @@ def test_bad_generator_parameters_name_the_field(shared_registry):
 def test_random_encounters_generator_is_the_monte_carlo_sampler(shared_registry):
     from usvlab.montecarlo import MonteCarloSpec, samples
 
-    gen = shared_registry.build(ScenarioGenerator, "random_encounters", {})
+    gen = bound_generator(shared_registry, "random_encounters", {})
     got = gen.generate(3, 2026, shared_registry)
     spec = MonteCarloSpec(name="random_encounters", base="paper/head_on", runs=3, seed=2026, overrides=list(gen.params.overrides))
     want = samples(spec, shared_registry)

@@ -439,9 +439,9 @@ def recompute_metrics(
     import json
     import math
 
-    from .batch import config_hash, metric_plugins
-    from .extensions import RunRecord
-    from .metrics import evaluate_metrics
+    from .batch import metric_plugins
+    from .config import config_hash
+    from .metrics import evaluate_metrics, run_record
     from .store import ResultStore
 
     registry = _registry(registry)
@@ -466,7 +466,7 @@ def recompute_metrics(
                 rows = by_hash.get(config_hash(sc), [])
                 if not rows:
                     continue  # a run folder of another batch, or of a superseded run
-                record = RunRecord(sc, pd.read_parquet(folder / "trajectory.parquet"), math.nan, registry)
+                record = run_record(sc, pd.read_parquet(folder / "trajectory.parquet"), math.nan, registry)
                 values = evaluate_metrics(record, chosen)
             except Exception as exc:  # a damaged run folder: name it and go on with the others
                 if on_skip is not None:

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .config import Scenario, apply_overrides, resolve_scenario, switch_component
+from .config import Scenario, apply_overrides, config_hash, resolve_scenario, switch_component
 from .errors import ConfigError, UsvlabError
 from .extensions import Executor, Metric, TaskFailed
 from .families import ALL_FAMILIES
@@ -40,13 +40,6 @@ from .variants import Variant
 
 if TYPE_CHECKING:  # pragma: no cover
     from .store import ResultStore
-
-
-def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
-    """A stable key of a resolved scenario: SHA-256 of its canonical JSON (without the top-level
-    fields ``exclude``), 16 hex digits."""
-    text = json.dumps(scenario.model_dump(mode="json", exclude=exclude), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -211,9 +204,8 @@ def _versions(kinds: tuple[tuple[str, str], ...], registry: Registry) -> str:
 def run_task(task: Task) -> dict[str, Any]:
     """Run one job and compute its metrics; the run's row (never raises: a failure is a row)."""
     from .engine import simulate
-    from .extensions import RunRecord
     from .families import FAMILIES
-    from .metrics import evaluate_metrics
+    from .metrics import evaluate_metrics, run_record
     from .result import save_run
 
     job, reg = task.job, task.registry
@@ -227,7 +219,7 @@ def run_task(task: Task) -> dict[str, Any]:
         row["versions"] = _versions(kinds, reg)
         try:
             sim = simulate(sc, reg)  # the metric plugins (core among them) are the run's metrics: computed once
-            values = evaluate_metrics(RunRecord(sc, sim.trajectory, sim.wall_time, reg), task.metrics)
+            values = evaluate_metrics(run_record(sc, sim.trajectory, sim.wall_time, reg), task.metrics)
             if job.out_dir is not None:
                 head = {"scenario": sc.name, "avoidance": sc.component("avoidance").kind, "status": "ok"}
                 save_run(job.out_dir, sc, sim.trajectory, head | values, figures=task.figures, root=job.root)

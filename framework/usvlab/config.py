@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import copy
 import difflib
+import hashlib
 import itertools
+import json
 import math
 import os
 import re
@@ -932,3 +934,10 @@ def dump_scenario(scenario: Scenario, path: str | Path) -> Path:
     from .storage import atomic_write_text
 
     return atomic_write_text(Path(path), scenario.to_yaml())
+
+
+def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
+    """A stable key of a resolved scenario: SHA-256 of its canonical JSON (without the top-level
+    fields ``exclude``), 16 hex digits."""
+    text = json.dumps(scenario.model_dump(mode="json", exclude=exclude), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -238,8 +238,9 @@ def check_compiled_rollouts(registry: Registry, family: str, kind: str) -> Probl
 
 def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A metric: returns a mapping of declared columns with table-cell values, the same on the same run."""
-    from .api import run
-    from .extensions import Metric, RunRecord
+    from .engine import simulate
+    from .extensions import Metric
+    from .metrics import run_record
 
     assert isinstance(obj, Metric)
     problems: Problems = []
@@ -247,9 +248,9 @@ def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -
         problems.append("declares no columns (Metric.columns)")
     data = {**REFERENCE_SCENARIO, "components": {"avoidance": {"kind": DEFAULT_POLICIES[0]}}}
     sc = resolve_scenario(data, source="conformance", registry=registry)
-    res = run(sc, registry=registry)
-    values = obj.compute(RunRecord(sc, res.trajectory, res.metrics.wall_time, registry))
-    again = obj.compute(RunRecord(sc, res.trajectory, res.metrics.wall_time, registry))
+    res = simulate(sc, registry)
+    values = obj.compute(run_record(sc, res.trajectory, res.wall_time, registry))
+    again = obj.compute(run_record(sc, res.trajectory, res.wall_time, registry))
     if not isinstance(values, dict):
         return problems + [f"compute() returned {type(values).__name__}, not a dict"]
     extra = sorted(set(values) - set(obj.columns))
@@ -266,9 +267,11 @@ def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -
 def check_generator(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A generator: the same seed gives the same scenarios, names are unique, another seed differs."""
     from .extensions import ScenarioGenerator
+    from .suite import generator_context
 
     assert isinstance(obj, ScenarioGenerator)
     problems: Problems = []
+    obj.bind(generator_context(registry))
     a = obj.generate(4, 1, registry)
     b = obj.generate(4, 1, registry)
     c = obj.generate(4, 2, registry)

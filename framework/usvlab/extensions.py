@@ -51,24 +51,36 @@ class RunRecord:
         Seconds the simulation took (``nan`` when recomputed from a stored run).
     registry
         The registry the run was made with (for metrics that simulate a reference run).
+    baseline_of
+        How the evaluation simulates a scenario's baseline (the same scenario without
+        obstacles and without avoidance); set by whoever builds the record
+        (:func:`usvlab.study.evaluation.run_record`).
     """
 
     scenario: Scenario
     trajectory: pd.DataFrame
     wall_time: float
     registry: Registry
+    baseline_of: Callable[[Scenario], pd.DataFrame] | None = None
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def baseline(self) -> pd.DataFrame:
         """The trajectory of the same scenario without obstacles and without avoidance.
 
-        Simulated on first use and cached per process by the baseline's configuration, so the
-        runs of a suite that share an own ship and route share one baseline.
+        Simulated on first use (the evaluation caches it per process by the baseline's
+        configuration, so the runs of a suite that share an own ship and route share one).
+
+        Raises
+        ------
+        UsvlabError
+            If the record was built without a way to simulate the baseline.
         """
         if "baseline" not in self._cache:
-            from .metrics import baseline_trajectory
+            if self.baseline_of is None:
+                from .errors import UsvlabError
 
-            self._cache["baseline"] = baseline_trajectory(self.scenario, self.registry)
+                raise UsvlabError("this run record has no baseline simulator (build it with run_record())")
+            self._cache["baseline"] = self.baseline_of(self.scenario)
         frame: pd.DataFrame = self._cache["baseline"]
         return frame
 
@@ -99,6 +111,21 @@ class Metric(Component):
         """
 
 
+@dataclass(frozen=True)
+class GeneratorContext:
+    """What a scenario generator may use besides its parameters.
+
+    Attributes
+    ----------
+    load
+        ``load(source, overrides)``: the resolved scenario of a bundled template name
+        (``paper/head_on``, see ``usvlab templates``) or a scenario file, with ``dotted=value``
+        overrides applied.
+    """
+
+    load: Callable[[str, Sequence[str]], Scenario]
+
+
 class ScenarioGenerator(Component):
     """A generator plugin: a reproducible list of scenarios (a suite).
 
@@ -113,6 +140,11 @@ class ScenarioGenerator(Component):
     """
 
     family: ClassVar[str] = "generator"
+    context: GeneratorContext
+
+    def bind(self, context: GeneratorContext) -> None:
+        """Called once, before the first :meth:`generate` or :meth:`iter_scenarios`."""
+        self.context = context
 
     @abstractmethod
     def generate(self, count: int, seed: int, registry: Registry) -> list[Scenario]:

@@ -293,9 +293,22 @@ def baseline_scenario(scenario: Scenario, registry: Any = None) -> Scenario:
     return sc.with_component("avoidance", "none", registry=registry)
 
 
+def run_record(scenario: Scenario, trajectory: pd.DataFrame, wall_time: float, registry: Any) -> Any:
+    """The :class:`usvlab.extensions.RunRecord` of a run, able to simulate its baseline with ``registry``."""
+    import functools
+
+    from .extensions import RunRecord
+
+    return RunRecord(scenario, trajectory, wall_time, registry, functools.partial(_baseline_with, registry))
+
+
+def _baseline_with(registry: Any, scenario: Scenario) -> pd.DataFrame:
+    return baseline_trajectory(scenario, registry)
+
+
 def baseline_trajectory(scenario: Scenario, registry: Any) -> pd.DataFrame:
     """The trajectory of :func:`baseline_scenario`, simulated once per process and configuration."""
-    from .batch import config_hash
+    from .config import config_hash
     from .engine import simulate
 
     base = baseline_scenario(scenario, registry)

@@ -33,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .config import MAX_SEED, Scenario, load_scenario, read_config_file, safe_name
 from .errors import ConfigError, UsvlabError
-from .extensions import ScenarioGenerator
+from .extensions import GeneratorContext, ScenarioGenerator
 from .registry import Registry
 from .storage import check_name, child_path, replaced_folder, write_new_file
 
@@ -109,6 +109,23 @@ def check_count(count: int) -> int:
     return count
 
 
+def generator_context(registry: Registry) -> GeneratorContext:
+    """The context generators are bound to: base scenarios loaded from templates or files with ``registry``."""
+    from .templates import list_templates
+
+    def load(source: str, overrides: Sequence[str] = ()) -> Scenario:
+        return load_scenario(list_templates().get(source, source), list(overrides), registry=registry)
+
+    return GeneratorContext(load)
+
+
+def bound_generator(registry: Registry, kind: str, params: Any = None) -> ScenarioGenerator:
+    """Generator ``kind`` with ``params``, bound to :func:`generator_context` of ``registry``."""
+    gen = registry.build(ScenarioGenerator, kind, params)
+    gen.bind(generator_context(registry))
+    return gen
+
+
 def generated(kind: str, count: int, seed: int, params: dict[str, Any], registry: Registry) -> Iterator[Scenario]:
     """The scenarios of generator ``kind``, drawn one at a time as the result is iterated.
 
@@ -129,7 +146,7 @@ def generated(kind: str, count: int, seed: int, params: dict[str, Any], registry
     check_count(count)
     cls = registry.get("generator", kind)
     try:
-        gen = registry.build(ScenarioGenerator, kind, cls.Params.model_validate(params))
+        gen = bound_generator(registry, kind, cls.Params.model_validate(params))
     except ValidationError as exc:
         raise ConfigError(f"parameters of generator {kind!r}", validation_problems(exc, cls.Params)) from None
     return _checked(kind, gen.iter_scenarios(count, seed, registry), count)

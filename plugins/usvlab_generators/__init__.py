@@ -31,14 +31,6 @@ SUITE_OVERRIDES = ("engine.stop_at_goal=true", "components.guidance.params.switc
 ENCOUNTER_TYPES: tuple[EncounterType, ...] = ("head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on")
 
 
-def _base(base: str, overrides: list[str], registry: Registry) -> Scenario:
-    from usvlab.config import load_scenario
-    from usvlab.templates import list_templates
-
-    templates = list_templates()
-    return load_scenario(templates.get(base, base), overrides, registry=registry)
-
-
 class ObstacleDistribution(BaseModel):
     """How the obstacles of one sample are drawn (uniform on each range)."""
 
@@ -141,7 +133,7 @@ class RandomEncounters(ScenarioGenerator):
 
     def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
         """Sample ``i`` is the base with the obstacles of :func:`sample_obstacles`, named ``<name>_<i:04d>``."""
-        base = _base(self.params.base, list(self.params.overrides), registry)
+        base = self.context.load(self.params.base, list(self.params.overrides))
         for i in range(count):
             obstacles = sample_obstacles(self.params.obstacles, base, seed, i)
             yield base.with_changes({"name": f"{self.params.name}_{i:04d}", "obstacles": obstacles, "seed": i}, registry=registry)
@@ -293,7 +285,7 @@ class ColregEncounters(ScenarioGenerator):
         from usvlab.errors import ConfigError
 
         p = self.params
-        base = _base(p.base, list(p.overrides), registry)
+        base = self.context.load(p.base, list(p.overrides))
         own = base.own_ship
         p_a = np.asarray(own.position, dtype=float)
         psi_a, speed_a = float(own.heading), float(own.cruise_speed or own.speed)
