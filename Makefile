@@ -33,6 +33,7 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
+	$(BIN)/lint-imports --no-cache
 
 docs: setup
 	$(BIN)/mkdocs build --strict --quiet --site-dir site
@@ -40,7 +41,7 @@ docs: setup
 # Regenerate the reference sections committed in docs/ (schema, components, CLI, API, example
 # files) from the code; tests/test_docs.py fails while they are stale.
 docs-reference: setup
-	$(BIN)/python -m usvlab.docgen
+	$(BIN)/python -m usvlab.app.docgen
 
 # The hypothesis profile "ci" is derandomised: the same examples on every run.
 test: setup $(VENV)/.installed-example lint docs

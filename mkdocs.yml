@@ -15,18 +15,18 @@ nav:
   - Command line: cli.md
   - Python API:
       - Overview: api.md
-      - usvlab.api: reference/usvlab.api.md
-      - usvlab.components: reference/usvlab.components.md
-      - usvlab.vessel: reference/usvlab.vessel.md
-      - usvlab.families: reference/usvlab.families.md
-      - usvlab.rollout: reference/usvlab.rollout.md
-      - usvlab.cpa: reference/usvlab.cpa.md
-      - usvlab.kinematics: reference/usvlab.kinematics.md
-      - usvlab.batch: reference/usvlab.batch.md
-      - usvlab.store: reference/usvlab.store.md
-      - usvlab.suite: reference/usvlab.suite.md
-      - usvlab.report: reference/usvlab.report.md
-      - usvlab.extensions: reference/usvlab.extensions.md
+      - usvlab.app.api: reference/usvlab.app.api.md
+      - usvlab.contract.components: reference/usvlab.contract.components.md
+      - usvlab.sim.vessel: reference/usvlab.sim.vessel.md
+      - usvlab.contract.families: reference/usvlab.contract.families.md
+      - usvlab.contract.rollout: reference/usvlab.contract.rollout.md
+      - usvlab.contract.cpa: reference/usvlab.contract.cpa.md
+      - usvlab.contract.kinematics: reference/usvlab.contract.kinematics.md
+      - usvlab.study.batch: reference/usvlab.study.batch.md
+      - usvlab.study.store: reference/usvlab.study.store.md
+      - usvlab.study.suite: reference/usvlab.study.suite.md
+      - usvlab.study.report: reference/usvlab.study.report.md
+      - usvlab.contract.extensions: reference/usvlab.contract.extensions.md
   - Reproducing the paper: paper.md
   - Beyond the paper: beyond.md
   - Batches at scale: batches.md

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-from usvlab.registry import make_registry
+from usvlab.sim.registry import make_registry
 
 # "dev" explores new examples on every run; "ci" (selected by `make test`, hence by .ci/run) is
 # derandomised: the same examples every time, so a property that fails once fails on every run.

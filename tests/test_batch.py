@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 import usvlab
-from usvlab.api import compare
-from usvlab.config import load_scenario
-from usvlab.tables import markdown_table, metrics_frame
+from usvlab.app.api import compare
+from usvlab.sim.config import load_scenario
+from usvlab.study.tables import markdown_table, metrics_frame
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -138,8 +138,8 @@ def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
 def test_sweep_runs_the_cartesian_product_and_records_what_a_policy_cannot_take(tmp_path):
     import yaml
 
-    from usvlab.api import sweep
-    from usvlab.study import parse_vary
+    from usvlab.app.api import sweep
+    from usvlab.study.pipeline import parse_vary
 
     sc = load_scenario(HEAD_ON, ["duration=30"])
     vary = ["components.avoidance.params.obstacle_domain_radius=12,13", "components.avoidance.params.gamma=20,40"]

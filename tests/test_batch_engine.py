@@ -12,13 +12,14 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from usvlab import api, hookimpl
-from usvlab.batch import Job, execute
-from usvlab.errors import UsvlabError
-from usvlab.extensions import Executor
-from usvlab.registry import make_registry
-from usvlab.storage import folder_lock
-from usvlab.store import ResultStore, load_results
+from usvlab import hookimpl
+from usvlab.app import api
+from usvlab.contract.errors import UsvlabError
+from usvlab.contract.extensions import Executor
+from usvlab.contract.storage import folder_lock
+from usvlab.sim.registry import make_registry
+from usvlab.study.batch import Job, execute
+from usvlab.study.store import ResultStore, load_results
 
 #: Columns that differ between two runs of the same batch by nature.
 VOLATILE = ["wall_time", "invocation"]  # when and in which invocation a run was made
@@ -247,7 +248,7 @@ def test_report_builds_from_a_small_batch(usvlab_cmd, suite, tmp_path):
 
 USER_METRIC = '''
 from usvlab import hookimpl
-from usvlab.extensions import Metric
+from usvlab.contract.extensions import Metric
 
 
 class FinalSpeed(Metric):
@@ -292,7 +293,7 @@ def test_metrics_command_adds_a_user_metric_to_kept_runs_without_simulating(usvl
 
 def test_every_multi_run_command_goes_through_the_engine(tmp_path):
     """compare writes the result store's table too."""
-    from usvlab.templates import template_path
+    from usvlab.sim.templates import template_path
 
     reg = make_registry()
     sc = api.load(template_path("paper/head_on"), ["duration=20"], registry=reg)
@@ -309,7 +310,7 @@ def test_execute_outcomes_follow_the_jobs(suite):
     out = execute(jobs, reg, workers=2, metrics=["core"])
     assert [o.scenario for o in out] == [s.name for s in scs] + ["broken"]
     assert out[0].ok and out[1].ok and not out[2].ok and "because" in (out[2].error or "")
-    assert sys.modules.get("usvlab.batch") is not None
+    assert sys.modules.get("usvlab.study.batch") is not None
 
 
 def test_metric_parameters_from_the_command_line(usvlab_cmd, suite, tmp_path):
@@ -331,7 +332,7 @@ def test_metric_parameters_from_the_command_line(usvlab_cmd, suite, tmp_path):
 
 def test_report_works_on_a_partial_store(tmp_path):
     """A report of the rows written so far: no batch.json yet, a failed run, metrics missing for some columns."""
-    from usvlab.report import build_report
+    from usvlab.study.report import build_report
 
     st = ResultStore(tmp_path, flush_interval=0.0)
     st.add(

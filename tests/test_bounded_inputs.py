@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from usvlab import config
-from usvlab.config import (
+from usvlab.contract.errors import ConfigError
+from usvlab.sim import config
+from usvlab.sim.config import (
     MAX_DEPTH,
     MAX_FILE_BYTES,
     MAX_SEED,
@@ -27,7 +28,6 @@ from usvlab.config import (
     read_text_bounded,
     resolve_scenario,
 )
-from usvlab.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 CROSSING = ROOT / "scenarios" / "examples" / "crossing.yaml"

@@ -125,7 +125,7 @@ def test_listings_read_as_a_newcomer_expects(usvlab_cmd, tmp_path):
     helptext = usv(usvlab_cmd, "generate", "--help").stdout
     assert "route_length" in helptext and "types" in helptext and "random_encounters" in helptext
     (tmp_path / "my_gen_plugin.py").write_text(
-        "from usvlab import hookimpl\nfrom usvlab.extensions import Metric\n\n"
+        "from usvlab import hookimpl\nfrom usvlab.contract.extensions import Metric\n\n"
         "class M(Metric):\n    '''One line.\n\n    More.'''\n    kind = 'my_m'\n    columns = {'x': 'x'}\n"
         "    def compute(self, run):\n        return {'x': 1.0}\n\n"
         "@hookimpl\ndef usvlab_register_metrics(register):\n    register(M)\n"

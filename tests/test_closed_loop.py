@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import usvlab
-from usvlab.config import resolve_scenario
+from usvlab.sim.config import resolve_scenario
 
 
 def straight_path(offset: float, heading: float, speed: float, duration: float = 200.0):

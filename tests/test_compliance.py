@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from usvlab.config import resolve_scenario
-from usvlab.extensions import Metric, RunRecord
+from usvlab.contract.extensions import Metric, RunRecord
+from usvlab.sim.config import resolve_scenario
 
 DT = 0.5
 U = 5.0
@@ -93,8 +93,9 @@ def test_no_action_as_give_way_scores_zero_for_rule_16(shared_registry, colregs)
 
 
 def stand_on(registry, turn_deg, at=15.0):
-    # a target from the port side crossing to starboard (course 90 deg), meeting the own ship at 60 s
-    return record(registry, track(turn_deg, at), (300.0, -240.0), 90.0, 4.0)
+    # a target from the port side crossing to starboard (course 90 deg), passing 20 m ahead of the
+    # own ship at 60 s: a risk (d_min 20 m) but no collision (hulls 8 m), so the rules are scored
+    return record(registry, track(turn_deg, at), (320.0, -240.0), 90.0, 4.0)
 
 
 def test_a_stand_on_vessel_that_keeps_course_and_speed_passes(shared_registry, colregs):
@@ -111,7 +112,7 @@ def test_a_stand_on_vessel_that_turns_early_fails_rule_17(shared_registry, colre
 
 
 def test_a_stand_on_vessel_that_slows_down_early_fails_rule_17(shared_registry, colregs):
-    rec = record(shared_registry, track(0.0, 15.0, speed_factor=0.4), (300.0, -240.0), 90.0, 4.0)
+    rec = record(shared_registry, track(0.0, 15.0, speed_factor=0.4), (320.0, -240.0), 90.0, 4.0)
     assert colregs.compute(rec)["colreg_rule17"] == 0.0
 
 

@@ -8,8 +8,8 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from usvlab.config import Scenario, apply_overrides, load_scenario, resolve_scenario
-from usvlab.errors import ConfigError
+from usvlab.contract.errors import ConfigError
+from usvlab.sim.config import Scenario, apply_overrides, load_scenario, resolve_scenario
 
 
 def write(tmp_path, text, name="s.yaml"):

@@ -7,8 +7,8 @@ import pytest
 
 import usvlab
 from usvlab import ComponentParams, GuidanceCommand
-from usvlab.conformance import check_all, check_component
-from usvlab.registry import make_registry
+from usvlab.sim.registry import make_registry
+from usvlab.study.conformance import check_all, check_component
 from usvlab_los import LOS
 
 
@@ -106,8 +106,6 @@ def test_policy_without_a_declared_passive_mode_is_caught():
     problems = check_component(make_registry([CruiserPlugin()]), "avoidance", "cruiser")
     assert any("passive_modes" in p and "'cruise'" in p for p in problems)
     assert any("with no obstacle the mode must be passive" in p for p in problems)
-
-
 
 
 def _heavy_fossen():

@@ -14,8 +14,8 @@ import pytest
 
 import usvlab
 from usvlab import SimulationError, VesselState
-from usvlab.config import apply_overrides, read_config_file, resolve_scenario
-from usvlab.vessel import Limits, avoidance_context, vessel_factory
+from usvlab.sim.config import apply_overrides, read_config_file, resolve_scenario
+from usvlab.sim.vessel import Limits, avoidance_context, vessel_factory
 
 HEAD_ON = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "head_on.yaml"
 

@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 
 import usvlab
-from usvlab.config import resolve_scenario
-from usvlab.errors import SimulationError
-from usvlab.registry import make_registry
+from usvlab.contract.errors import SimulationError
+from usvlab.sim.config import resolve_scenario
+from usvlab.sim.registry import make_registry
 from usvlab_fossen import Fossen3DOF
 
 

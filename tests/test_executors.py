@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from usvlab.errors import UsvlabError
-from usvlab.extensions import TaskFailed
+from usvlab.contract.errors import UsvlabError
+from usvlab.contract.extensions import TaskFailed
 from usvlab_executors import DaskExecutor, LocalExecutor
 
 needs_dask = pytest.mark.skipif(importlib.util.find_spec("distributed") is None, reason="Dask distributed is not installed")

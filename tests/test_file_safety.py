@@ -19,9 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from usvlab.errors import UsvlabError
-from usvlab.storage import LOCK_NAME, MAX_NAME_BYTES, atomic_write_text, check_no_links, child_path, folder_lock
-from usvlab.suite import GENERATED_MARK, MAX_SCENARIOS, bound_generator, generated
+from usvlab.contract.errors import UsvlabError
+from usvlab.contract.storage import LOCK_NAME, MAX_NAME_BYTES, atomic_write_text, check_no_links, child_path, folder_lock
+from usvlab.study.suite import GENERATED_MARK, MAX_SCENARIOS, bound_generator, generated
 
 ROOT = Path(__file__).resolve().parents[1]
 CROSSING = ROOT / "scenarios" / "examples" / "crossing.yaml"
@@ -35,12 +35,12 @@ PLUGIN = textwrap.dedent(
     from pathlib import Path
 
     from usvlab import ComponentParams, hookimpl
-    from usvlab.extensions import ScenarioGenerator
+    from usvlab.contract.extensions import ScenarioGenerator
 
 
     def _base(registry):
-        from usvlab.config import load_scenario
-        from usvlab.templates import template_path
+        from usvlab.sim.config import load_scenario
+        from usvlab.sim.templates import template_path
 
         return load_scenario(template_path("paper/head_on"), registry=registry)
 

@@ -4,7 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from usvlab.integrators import rk4, semi_implicit_euler
+from usvlab.contract.integrators import rk4, semi_implicit_euler
 from usvlab_fossen import Fossen3DOF
 
 speeds = st.floats(-8, 8, allow_nan=False)

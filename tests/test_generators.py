@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from usvlab.colregs import Encounter, classify
-from usvlab.cpa import cpa
-from usvlab.errors import ConfigError, UsvlabError
-from usvlab.kinematics import course_velocity, relative_bearing
-from usvlab.suite import bound_generator, expand
+from usvlab.contract.colregs import Encounter, classify
+from usvlab.contract.cpa import cpa
+from usvlab.contract.errors import ConfigError, UsvlabError
+from usvlab.contract.kinematics import course_velocity, relative_bearing
+from usvlab.study.suite import bound_generator, expand
 from usvlab_generators import DEFAULT_RANGES, ENCOUNTER_TYPES, in_bearing_range, target_start
 
 
@@ -78,7 +78,7 @@ def test_multi_target_mixes_and_determinism(shared_registry):
 
 
 def test_bad_generator_parameters_name_the_field(shared_registry):
-    from usvlab.suite import generated
+    from usvlab.study.suite import generated
 
     with pytest.raises(ConfigError, match="types"):
         generated("colreg", 2, 0, {"types": ["head_in"]}, shared_registry)
@@ -89,7 +89,7 @@ def test_bad_generator_parameters_name_the_field(shared_registry):
 
 
 def test_random_encounters_generator_is_the_monte_carlo_sampler(shared_registry):
-    from usvlab.montecarlo import MonteCarloSpec, samples
+    from usvlab.study.montecarlo import MonteCarloSpec, samples
 
     gen = bound_generator(shared_registry, "random_encounters", {})
     got = gen.generate(3, 2026, shared_registry)
@@ -123,7 +123,7 @@ def test_generate_command_writes_the_same_files_for_the_same_seed(usvlab_cmd, tm
 
 
 def test_suite_manifest_mixes_files_folders_and_generators(shared_registry, tmp_path):
-    from usvlab.templates import template_path
+    from usvlab.sim.templates import template_path
 
     (tmp_path / "suite.yaml").write_text(
         f"name: mix\nseed: 3\nitems:\n  - path: {template_path('paper/head_on')}\n"

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 import usvlab
-from usvlab.cli import app
-from usvlab.errors import SimulationError
+from usvlab.app.cli import app
+from usvlab.contract.errors import SimulationError
 
 ROOT = Path(__file__).resolve().parents[1]
 CROSSING = ROOT / "scenarios" / "examples" / "crossing.yaml"

@@ -10,14 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from usvlab.config import load_scenario
-from usvlab.cpa import cpa
-from usvlab.errors import ConfigError
-from usvlab.kinematics import course_velocity
-from usvlab.montecarlo import MonteCarloSpec, load_spec, run_batch, samples
-from usvlab.registry import make_registry
-from usvlab.stats import wilson as _wilson
-from usvlab.templates import list_templates, template_path
+from usvlab.contract.cpa import cpa
+from usvlab.contract.errors import ConfigError
+from usvlab.contract.kinematics import course_velocity
+from usvlab.sim.config import load_scenario
+from usvlab.sim.registry import make_registry
+from usvlab.sim.templates import list_templates, template_path
+from usvlab.study.montecarlo import MonteCarloSpec, load_spec, run_batch, samples
+from usvlab.study.stats import wilson as _wilson
 from usvlab_generators import ObstacleDistribution, sample_obstacles
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

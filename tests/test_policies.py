@@ -8,10 +8,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from usvlab import GuidanceCommand, Obstacles
-from usvlab.integrators import semi_implicit_euler
-from usvlab.kinematics import course_velocity, wrap_angle
-from usvlab.rollout import ReferenceRollout
-from usvlab.vessel import bound_policy
+from usvlab.contract.integrators import semi_implicit_euler
+from usvlab.contract.kinematics import course_velocity, wrap_angle
+from usvlab.contract.rollout import ReferenceRollout
+from usvlab.sim.vessel import bound_policy
 from usvlab_avoidance.sbg_srf import radial_compensation
 from usvlab_avoidance.velocity_obstacle import in_total_velocity_obstacle
 

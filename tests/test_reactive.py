@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import usvlab
-from usvlab.config import resolve_scenario
-from usvlab.errors import ConfigError
+from usvlab.contract.errors import ConfigError
+from usvlab.sim.config import resolve_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -18,11 +18,11 @@ import pandas as pd
 import pytest
 
 import usvlab
-from usvlab import api
-from usvlab.components import GuidanceCommand, Obstacles
-from usvlab.engine import simulate
-from usvlab.errors import SimulationError
-from usvlab.vessel import readonly, readonly_command, readonly_obstacles, wrote_read_only
+from usvlab.app import api
+from usvlab.contract.components import GuidanceCommand, Obstacles
+from usvlab.contract.errors import SimulationError
+from usvlab.sim.engine import simulate
+from usvlab.sim.vessel import readonly, readonly_command, readonly_obstacles, wrote_read_only
 from usvlab_fossen import Fossen3DOF
 from usvlab_los import LOS
 from usvlab_pd import PD

@@ -7,8 +7,8 @@ from pydantic import Field
 
 import usvlab
 from usvlab import ComponentParams, GuidanceCommand, GuidanceLaw
-from usvlab.errors import UnknownComponentError
-from usvlab.registry import PluginError, make_registry
+from usvlab.contract.errors import UnknownComponentError
+from usvlab.sim.registry import PluginError, make_registry
 
 BUILTINS = {
     "plant": {"fossen3dof"},

@@ -15,9 +15,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from usvlab import api
-from usvlab.registry import make_registry
-from usvlab.store import current_results, load_results
+from usvlab.app import api
+from usvlab.sim.registry import make_registry
+from usvlab.study.store import current_results, load_results
 
 pytestmark = pytest.mark.slow
 
@@ -138,7 +138,7 @@ def test_resume_and_overwrite_together_are_refused(usvlab_cmd, tmp_path):
 
 BAD_METRIC = '''
 from usvlab import hookimpl
-from usvlab.extensions import Metric
+from usvlab.contract.extensions import Metric
 
 
 class Flaky(Metric):
@@ -243,7 +243,7 @@ import signal
 import time
 
 from usvlab import ComponentParams, hookimpl
-from usvlab.components import AvoidancePolicy
+from usvlab.contract.components import AvoidancePolicy
 
 
 class Crash(AvoidancePolicy):

@@ -8,14 +8,14 @@ import subprocess
 
 import pytest
 
-from usvlab import api
-from usvlab.batch import metric_plugins
-from usvlab.errors import ConfigError
-from usvlab.extensions import RunRecord
-from usvlab.metrics import evaluate_metrics
-from usvlab.registry import make_registry
-from usvlab.store import load_results
-from usvlab.templates import template_path
+from usvlab.app import api
+from usvlab.contract.errors import ConfigError
+from usvlab.contract.extensions import RunRecord
+from usvlab.sim.registry import make_registry
+from usvlab.sim.templates import template_path
+from usvlab.study.batch import metric_plugins
+from usvlab.study.evaluation import evaluate_metrics
+from usvlab.study.store import load_results
 
 
 @pytest.fixture(scope="module")

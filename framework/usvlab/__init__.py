@@ -10,14 +10,14 @@ The public API::
     result.save("out/head_on")
 
 The contract a plugin codes against (base classes, data types, protocols) is importable from
-here; see :mod:`usvlab.components` and :mod:`usvlab.hookspecs`.
+here; see :mod:`usvlab.contract.components` and :mod:`usvlab.contract.hookspecs`.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from .components import (
+from .contract.components import (
     Array,
     AvoidanceContext,
     AvoidanceDecision,
@@ -39,11 +39,10 @@ from .components import (
     VesselFactory,
     VesselState,
 )
-from .errors import ConfigError, SimulationError, UnknownComponentError, UsvlabError
-from .hookspecs import hookimpl
-from .kinematics import wrap_angle
-
-__version__ = "0.2.0"
+from .contract.errors import ConfigError, SimulationError, UnknownComponentError, UsvlabError
+from .contract.hookspecs import hookimpl
+from .contract.kinematics import wrap_angle
+from .contract.version import __version__
 
 __all__ = [
     "Array",
@@ -73,6 +72,7 @@ __all__ = [
     "Vessel",
     "VesselFactory",
     "VesselState",
+    "__version__",
     "hookimpl",
     "load_scenario",
     "make_registry",
@@ -86,19 +86,19 @@ def __getattr__(name: str) -> Any:
     # The engine, config and API import the registry; load them lazily so that plugins
     # importing ``usvlab`` for the base classes stay cheap and acyclic.
     if name in ("load_scenario", "resolve_scenario", "Scenario"):
-        from . import config
+        from .sim import config
 
         return getattr(config, name)
     if name in ("run", "RunResult"):
-        from . import api
+        from .app import api
 
         return getattr(api, name)
     if name == "Metrics":
-        from .metrics import Metrics
+        from .contract.trajectory import Metrics
 
         return Metrics
     if name == "make_registry":
-        from .registry import make_registry
+        from .sim.registry import make_registry
 
         return make_registry
     raise AttributeError(f"module 'usvlab' has no attribute {name!r}")

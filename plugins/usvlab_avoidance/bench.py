@@ -21,12 +21,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from usvlab import GuidanceCommand, Obstacles, hookimpl
-from usvlab.integrators import semi_implicit_euler
-from usvlab.kinematics import course_velocity
-from usvlab.rollout import ReferenceRollout
+from usvlab.contract.integrators import semi_implicit_euler
+from usvlab.contract.kinematics import course_velocity
+from usvlab.contract.rollout import ReferenceRollout
 
 if TYPE_CHECKING:  # pragma: no cover
-    from usvlab.registry import Registry
+    from usvlab.sim.registry import Registry
 
 
 def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[float, Any]:

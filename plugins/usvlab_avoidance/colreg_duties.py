@@ -2,7 +2,7 @@
 
 One :class:`ObstacleRecord` per obstacle keeps what the duties depend on until the obstacle is
 past and clear (opening and free of risk): the encounter, latched at its first risk; whether the
-own ship, as stand-on vessel, may now act (rule 17(a)(ii), :class:`usvlab.colregs.StandOnTrigger`);
+own ship, as stand-on vessel, may now act (rule 17(a)(ii), :class:`usvlab.contract.colregs.StandOnTrigger`);
 the side on which it is passed; whether the own ship has already acted for it (a renewed risk is
 met by a correction, not by a new first action, rule 8).  :class:`ColregDuties` turns the records
 into the constraints of the search:
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from usvlab import Array, AvoidanceDecision, Obstacles
-from usvlab.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
-from usvlab.kinematics import course_velocity, ned_velocity, relative_bearing
+from usvlab.contract.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
+from usvlab.contract.kinematics import course_velocity, ned_velocity, relative_bearing
 
 from .velocity_obstacle import V1_MOVING_AWAY, partition
 
@@ -57,7 +57,7 @@ class ObstacleRecord:
     Attributes
     ----------
     encounter
-        The :class:`usvlab.colregs.Encounter` code latched at the obstacle's first risk (``None``:
+        The :class:`usvlab.contract.colregs.Encounter` code latched at the obstacle's first risk (``None``:
         none latched).
     may_act
         As stand-on vessel, the own ship may act for it (the trigger has fired).

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from usvlab import Array, AvoidanceDecision, Obstacles
-from usvlab.kinematics import course_velocity
+from usvlab.contract.kinematics import course_velocity
 
 from .screening import CandidateModel
 

@@ -1,6 +1,6 @@
 """Compiled (numba) versions of the per-candidate screening of the VO search.
 
-Each kernel computes exactly what the numpy functions of :mod:`usvlab.cpa`
+Each kernel computes exactly what the numpy functions of :mod:`usvlab.contract.cpa`
 and :mod:`usvlab.velocity_obstacle` compute, fused into one pass over
 candidates x obstacles; the tests check them against the numpy reference.
 Compilation is cached on disk.
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from usvlab import Array
-from usvlab.cpa import EPS_SPEED
+from usvlab.contract.cpa import EPS_SPEED
 
 BoolArray = NDArray[np.bool_]
 

@@ -16,7 +16,7 @@ from typing import Any, Literal
 from pydantic import Field, model_validator
 
 from usvlab import ComponentParams
-from usvlab.colregs import EncounterSectors, StandOnTrigger
+from usvlab.contract.colregs import EncounterSectors, StandOnTrigger
 
 from .velocity_obstacle import domain_radius_b
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from usvlab import Array, ClosedLoopRollout
-from usvlab.kinematics import body_to_ned, course_velocity
+from usvlab.contract.kinematics import body_to_ned, course_velocity
 
 from .screening import Prediction
 

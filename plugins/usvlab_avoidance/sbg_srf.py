@@ -47,8 +47,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from usvlab import Array, AvoidanceContext, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
-from usvlab.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
-from usvlab.kinematics import ned_velocity, wrap_angle
+from usvlab.contract.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
+from usvlab.contract.kinematics import ned_velocity, wrap_angle
 
 
 def radial_compensation(U: float, v0: float, e: float, lookahead: float) -> float:

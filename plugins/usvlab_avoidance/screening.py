@@ -19,8 +19,8 @@ from typing import Protocol
 import numpy as np
 
 from usvlab import Array, Obstacles
-from usvlab.cpa import collision_risk, cpa
-from usvlab.kinematics import course_velocity
+from usvlab.contract.cpa import collision_risk, cpa
+from usvlab.contract.kinematics import course_velocity
 
 from . import kernels
 from .velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_total_velocity_obstacle, partition

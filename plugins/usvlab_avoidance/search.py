@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from usvlab import Array, AvoidanceDecision, GuidanceCommand, Obstacles
-from usvlab.kinematics import course_velocity, wrap_angle
+from usvlab.contract.kinematics import course_velocity, wrap_angle
 
 from .screening import CandidateModel
 from .velocity_obstacle import V2_PASS_B_TO_STARBOARD, V3_PASS_B_TO_PORT, partition

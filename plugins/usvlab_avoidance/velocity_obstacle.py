@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from usvlab.cpa import cpa
+from usvlab.contract.cpa import cpa
 
 Array = NDArray[np.float64]
 

@@ -50,7 +50,7 @@ per obstacle, its encounter latched at first sight until it is past and clear:
 * overtaking (rule 13): keep out of the way until past and clear (either side);
 * stand-on (crossing from port, being overtaken; rule 17): keep course and speed (the mode is
   ``standing_on``, a passive mode) until the give-way vessel evidently does not act
-  (:class:`usvlab.colregs.StandOnTrigger`), then act without altering to port for a vessel on
+  (:class:`usvlab.contract.colregs.StandOnTrigger`), then act without altering to port for a vessel on
   the own port side (17(c)).
 
 Precedence with several targets: every obstacle's velocity obstacle always counts; the side
@@ -99,8 +99,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from usvlab import Array, AvoidanceContext, AvoidanceDecision, AvoidancePolicy, GuidanceCommand, Obstacles
-from usvlab.colregs import Encounter
-from usvlab.kinematics import ned_velocity
+from usvlab.contract.colregs import Encounter
+from usvlab.contract.kinematics import ned_velocity
 
 from .colreg_duties import ColregDuties, DutySettings
 from .decisions import DecisionKeeping, KeepingSettings, KeptDecision, Verdict

@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from pydantic import Field, field_validator
 
 from usvlab import ComponentParams, hookimpl
-from usvlab.errors import UsvlabError
-from usvlab.extensions import Executor, TaskFailed
+from usvlab.contract.errors import UsvlabError
+from usvlab.contract.extensions import Executor, TaskFailed
 
 if TYPE_CHECKING:  # pragma: no cover
     from multiprocessing.connection import Connection
@@ -60,7 +60,7 @@ def _raised(exc: BaseException) -> str:
 def _init_worker() -> None:
     import signal
 
-    from usvlab.storage import close_inherited_locks
+    from usvlab.contract.storage import close_inherited_locks
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; a worker stops when told to
     signal.signal(signal.SIGTERM, _on_terminate)

@@ -14,14 +14,14 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from usvlab import ComponentParams, hookimpl
-from usvlab.config import safe_name
-from usvlab.errors import ConfigError
-from usvlab.extensions import ScenarioGenerator
-from usvlab.kinematics import course_velocity, wrap_angle
+from usvlab.contract.errors import ConfigError
+from usvlab.contract.extensions import ScenarioGenerator
+from usvlab.contract.kinematics import course_velocity, wrap_angle
+from usvlab.contract.names import safe_name
 
 if TYPE_CHECKING:  # pragma: no cover
-    from usvlab.config import Scenario
-    from usvlab.registry import Registry
+    from usvlab.sim.config import Scenario
+    from usvlab.sim.registry import Registry
 
 Range = tuple[float, float]
 EncounterType = Literal["head_on", "overtaking", "overtaken", "crossing_give_way", "crossing_stand_on"]
@@ -190,7 +190,7 @@ class ColregEncounters(ScenarioGenerator):
 
     Each target is placed so that, if nobody manoeuvres, it meets the own ship with the drawn TCPA
     and DCPA; a draw is kept only if the target's relative bearing lies in the type's range and
-    the classification of usvlab (:func:`usvlab.colregs.classify`) gives the stated type.
+    the classification of usvlab (:func:`usvlab.contract.colregs.classify`) gives the stated type.
     """
 
     kind = "colreg"
@@ -254,8 +254,8 @@ class ColregEncounters(ScenarioGenerator):
         self, rng: np.random.Generator, kind: str, p_a: np.ndarray, psi_a: float, speed_a: float
     ) -> tuple[np.ndarray, float, float, float, float] | None:
         """One target of type ``kind``: start position, course, speed, tcpa, dcpa (``None`` after 2,000 rejections)."""
-        from usvlab.colregs import Encounter, classify
-        from usvlab.kinematics import course_velocity, relative_bearing
+        from usvlab.contract.colregs import Encounter, classify
+        from usvlab.contract.kinematics import course_velocity, relative_bearing
 
         p, r = self.params, self.type_ranges(kind)
         v_a = course_velocity(speed_a, psi_a)
@@ -282,7 +282,7 @@ class ColregEncounters(ScenarioGenerator):
 
     def iter_scenarios(self, count: int, seed: int, registry: Registry) -> Generator[Scenario, None, None]:
         """The encounters, drawn and yielded one at a time (scenario ``i`` from ``default_rng([seed, i])``)."""
-        from usvlab.errors import ConfigError
+        from usvlab.contract.errors import ConfigError
 
         p = self.params
         base = self.context.load(p.base, list(p.overrides))

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from usvlab import hookimpl
-from usvlab.extensions import Metric, MetricValue, RunRecord
+from usvlab.contract.extensions import Metric, MetricValue, RunRecord
 
 from .colregs import ColregCompliance
 
@@ -56,7 +56,7 @@ class CoreMetrics(Metric):
     }
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
-        from usvlab.metrics import compute_metrics
+        from usvlab.contract.trajectory import compute_metrics
 
         m = compute_metrics(run.scenario, run.trajectory, run.wall_time).model_dump(mode="json")
         for key in ("scenario", "avoidance", "status", "wall_time"):  # the row's wall_time is the batch's
@@ -66,9 +66,9 @@ class CoreMetrics(Metric):
 
 def _first_risk_cpa(run: RunRecord, k: int) -> tuple[float | None, float | None, float | None]:
     """TCPA, DCPA and range at row ``k`` of the obstacle with the smallest DCPA ahead (present velocities)."""
-    from usvlab.cpa import cpa
-    from usvlab.engine import obstacle_column
-    from usvlab.kinematics import course_velocity, ned_velocity
+    from usvlab.contract.cpa import cpa
+    from usvlab.contract.kinematics import course_velocity, ned_velocity
+    from usvlab.contract.trajectory import obstacle_column
 
     df = run.trajectory
     row = df.iloc[k]
@@ -175,10 +175,10 @@ class InitialGeometry(Metric):
     column_types: ClassVar[dict[str, str]] = {"initial_encounter": "text", "initial_geometry": "json"}
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
-        from usvlab.colregs import Encounter, classify
-        from usvlab.cpa import cpa
-        from usvlab.engine import obstacle_column
-        from usvlab.kinematics import course_velocity, ned_velocity, relative_bearing
+        from usvlab.contract.colregs import Encounter, classify
+        from usvlab.contract.cpa import cpa
+        from usvlab.contract.kinematics import course_velocity, ned_velocity, relative_bearing
+        from usvlab.contract.trajectory import obstacle_column
 
         if not run.scenario.obstacles:
             return dict.fromkeys(self.columns)

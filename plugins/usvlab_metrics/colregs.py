@@ -64,10 +64,10 @@ import numpy as np
 from pydantic import Field
 
 from usvlab import ComponentParams
-from usvlab.extensions import Metric, MetricValue, RunRecord
+from usvlab.contract.extensions import Metric, MetricValue, RunRecord
 
 if TYPE_CHECKING:  # pragma: no cover
-    from usvlab.metrics import EncounterGeometry
+    from usvlab.contract.trajectory import EncounterGeometry
 
 #: Relative bearings from this to 360 minus this are abaft the beam (usvlab's classification).
 STERN_SECTOR_DEG = 112.5
@@ -87,7 +87,7 @@ def _wrap_deg(a: np.ndarray) -> np.ndarray:
 
 def _first_collision(run: RunRecord) -> tuple[str, float] | None:
     """The obstacle the own ship first collided with (hulls touching, as in the core metrics) and when."""
-    from usvlab.engine import obstacle_column
+    from usvlab.contract.trajectory import obstacle_column
 
     t = run.trajectory["t"].to_numpy()
     first: tuple[str, float] | None = None
@@ -139,7 +139,7 @@ class ColregCompliance(Metric):
     params: Params
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
-        from usvlab.metrics import encounter_geometry
+        from usvlab.contract.trajectory import encounter_geometry
 
         geo = {o.name: encounter_geometry(run.scenario, run.trajectory, o.name) for o in run.scenario.obstacles}
         per = {}
@@ -186,9 +186,9 @@ class ColregCompliance(Metric):
         ``duty_elsewhere`` marks the steps at which the own ship has a give-way duty towards
         another vessel at risk: a stand-on role's hold ends there (rule 2(b): it cannot keep
         course and speed and give way at once).  ``geometry`` is the obstacle's
-        :class:`usvlab.metrics.EncounterGeometry` if the caller has it already.
+        :class:`usvlab.contract.trajectory.EncounterGeometry` if the caller has it already.
         """
-        from usvlab.metrics import encounter_geometry
+        from usvlab.contract.trajectory import encounter_geometry
 
         p = self.params
         g = geometry if geometry is not None else encounter_geometry(run.scenario, run.trajectory, name)

@@ -3,7 +3,7 @@
 The hot path of the PVO search: one candidate after the other, each
 integrated with the semi-implicit Euler of eq. (12) until its heading error
 falls below the tolerance.  It computes exactly what
-:func:`usvlab.rollout.reference_rollout` computes through the component
+:func:`usvlab.contract.rollout.reference_rollout` computes through the component
 interfaces, with the arithmetic fused and compiled by numba (the
 compilation is cached on disk).
 """

@@ -13,7 +13,7 @@ import numpy as np
 
 import usvlab
 from usvlab import ComponentParams, Obstacles, TrafficModel, VesselState
-from usvlab.kinematics import course_velocity
+from usvlab.contract.kinematics import course_velocity
 
 from .reactive import ReactiveTraffic
 

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import Field
 
 from usvlab import Array, ComponentParams, Obstacles, TrafficModel, Vessel, VesselState
-from usvlab.kinematics import ned_velocity
+from usvlab.contract.kinematics import ned_velocity
 
 
 def _choice(kind: str) -> Any:

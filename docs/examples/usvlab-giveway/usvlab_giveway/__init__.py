@@ -17,8 +17,8 @@ from pydantic import Field
 
 import usvlab
 from usvlab import Array, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
-from usvlab.cpa import collision_risk, cpa
-from usvlab.kinematics import course_velocity
+from usvlab.contract.cpa import collision_risk, cpa
+from usvlab.contract.kinematics import course_velocity
 
 
 class GiveWay(AvoidancePolicy):

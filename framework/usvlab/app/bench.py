@@ -1,0 +1,153 @@
+"""Benchmarks of the hot paths (``usvlab bench``); figures only, never asserted by tests.
+
+* ``pvo_candidate_steps_per_s``: the compiled closed-loop rollout on the
+  default PVO grid (17 speeds x 89 courses), one core;
+* ``pvo_reference_candidate_steps_per_s``: the numpy reference rollout
+  through the component batch interfaces, same inputs;
+* ``pvo_decision_ms``: one full PVO search (default grid, compiled kernels, searching at
+  every sample) with 1, 4, 16 and 64 obstacles on collision courses, median; with the
+  exhaustive search in ``pvo_decision_exhaustive_ms``; ``pvo_kept_decision_ms``: one step of
+  the default policy keeping a decision (the validity check that replaces the search);
+* ``realtime_factor_multi_vessel``: simulated seconds per wall second of the
+  whole closed loop with ``pvo`` on the Table 4 scenario (default settings);
+  other policies in ``realtime_factor_multi_vessel_by_policy``;
+* ``batch``: Monte-Carlo random encounters with ``pvo`` (outputs written, no
+  figures), runs and simulated seconds per wall second, serial and with one
+  process per core;
+* ``batch_runs_per_s``: ``usvlab batch`` on a generated 100-scenario COLREG suite with ``pvo``
+  (every metric plugin, the result store, no run outputs kept) on 1 and 2 workers, their ratio
+  ``batch_scaling_2_workers``, and ``store_overhead_ms_per_run`` (time spent writing the
+  results table per run);
+* with ``--large N`` (``make bench-large``): ``large_batch``, the wall time of an N-scenario suite
+  with ``pvo``, ``vo`` and ``sbg_srf`` on every core.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..contract.components import AvoidancePolicy
+from ..contract.defaults import DEFAULT_POLICIES, SUITE_GENERATOR
+from ..sim.registry import Registry, default_registry
+from ..sim.vessel import bound_policy
+
+
+def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[float, Any]:
+    """Median seconds per call over repetitions lasting at least ``min_time``."""
+    times: list[float] = []
+    out: Any = None
+    t_end = time.perf_counter() + min_time
+    while len(times) < min_reps or time.perf_counter() < t_end:
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def _policy(registry: Registry, name: str, **params: Any) -> AvoidancePolicy:
+    return bound_policy(registry, name, params)
+
+
+def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
+    """Monte-Carlo batch throughput with ``pvo`` (runs per wall second), serial and on every core."""
+    import tempfile
+    from pathlib import Path
+
+    from ..study.batch import default_workers
+    from ..study.montecarlo import MonteCarloSpec, run_batch
+
+    spec = MonteCarloSpec(name="bench", base="paper/head_on", runs=n_samples, seed=1, policies=[DEFAULT_POLICIES[0]])
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        run_batch(spec.model_copy(update={"runs": 1}), Path(tmp) / "warm-up", registry=registry, workers=1)
+        for jobs in sorted({1, default_workers()}):
+            t0 = time.perf_counter()
+            outcomes, _ = run_batch(spec, Path(tmp) / f"j{jobs}", registry=registry, workers=jobs)
+            wall = time.perf_counter() - t0
+            sim = sum(o.metrics["sim_time"] for o in outcomes if o.metrics is not None)
+            out[f"runs_per_s_jobs_{jobs}"] = len(outcomes) / wall
+            out[f"simulated_s_per_wall_s_jobs_{jobs}"] = sim / wall
+    return out
+
+
+def suite_batch(n_scenarios: int, policies: tuple[str, ...], workers: int, registry: Registry) -> dict[str, float]:
+    """``usvlab batch`` on a generated COLREG suite of ``n_scenarios``: runs per second and store overhead."""
+    import tempfile
+    from pathlib import Path
+
+    from .api import batch, generate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        suite = Path(tmp) / "suite"
+        generate(SUITE_GENERATOR, suite, count=n_scenarios, seed=2026, params={"targets": [1, 2]}, registry=registry)
+        t0 = time.perf_counter()
+        res = batch([suite], Path(tmp) / "store", policies=policies, workers=workers, registry=registry)
+        wall = time.perf_counter() - t0
+    runs = len(res.outcomes)
+    return {
+        "runs": runs,
+        "failed": len(res.failed),
+        "wall_s": wall,
+        "runs_per_s": runs / wall,
+        "store_overhead_ms_per_run": 1e3 * res.store_seconds / max(runs, 1),
+    }
+
+
+def run_benchmarks(quick: bool = False, registry: Registry | None = None, large: int = 0) -> dict[str, Any]:
+    """Measure and return the figures described in the module docstring."""
+    registry = registry or default_registry()
+    out: dict[str, Any] = {}
+    policy = functools.partial(bound_policy, registry)
+    for figures in registry.plugin_manager.hook.usvlab_benchmarks(registry=registry, quick=quick, policy=policy):
+        out.update(figures or {})
+
+    from ..sim.config import load_scenario
+    from ..sim.templates import template_path
+    from .api import run
+
+    table4 = load_scenario(template_path("paper/multi_vessel"), registry=registry)
+    rtf: dict[str, float] = {}
+    first = DEFAULT_POLICIES[0]
+    for name in registry.names("avoidance"):  # every registered policy, the default one alone when quick
+        if quick and name != first:
+            continue
+        sc = table4.with_component("avoidance", name, registry=registry)
+        run(sc, registry=registry)  # warm-up
+        vals = []
+        for _ in range(1 if quick else 3):
+            m_ = run(sc, registry=registry).metrics
+            vals.append(m_.sim_time / m_.wall_time)
+        rtf[name] = statistics.median(vals)
+    out["realtime_factor_multi_vessel"] = rtf[first]
+    out["realtime_factor_multi_vessel_by_policy"] = rtf
+    out["batch"] = batch_throughput(4 if quick else 16, registry)
+    n_suite = 10 if quick else 100
+    suite_batch(2, (first,), 1, registry)  # warm-up: compiled kernels and caches
+    per_workers = {w: suite_batch(n_suite, (first,), w, registry) for w in (1, 2)}
+    out["batch_runs_per_s"] = {f"workers_{w}": r["runs_per_s"] for w, r in per_workers.items()}
+    out["batch_scaling_2_workers"] = per_workers[2]["runs_per_s"] / per_workers[1]["runs_per_s"]
+    out["store_overhead_ms_per_run"] = max(r["store_overhead_ms_per_run"] for r in per_workers.values())
+    out["batch_suite_scenarios"] = n_suite
+    if large:
+        from ..study.batch import default_workers
+
+        out["large_batch"] = suite_batch(large, DEFAULT_POLICIES, default_workers(), registry)
+    import numba
+
+    out["machine"] = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "cpu_count": os.cpu_count(),
+        "processor": platform.machine(),
+        "numba_threads": numba.get_num_threads(),
+    }
+    return out

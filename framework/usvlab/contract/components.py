@@ -1,0 +1,617 @@
+"""The contract a plugin codes against: base classes and data types of the component families.
+
+Every component is a class with
+
+* a static ``kind`` (what a scenario's ``components.<family>.kind`` names),
+* a nested pydantic ``Params`` model (derived from :class:`ComponentParams`: unknown fields
+  are errors; units in the field descriptions; defaults from the paper),
+* the abstract methods of its family below.
+
+Arrays follow the marine notation of Fossen (2011): ``eta = [x, y, psi]`` (NED position north,
+east in m, heading in rad clockwise from north), ``nu = [u, v, r]`` (surge and sway in m/s, yaw
+rate in rad/s, positive to starboard), ``tau = [tau_u, tau_v, tau_r]`` (N, N, N m).  Interfaces
+that an avoidance policy uses to evaluate many candidates at once take a leading batch axis:
+``eta`` and ``nu`` of shape ``(n, 3)``.
+
+Two angles are kept apart throughout: the **heading** ``psi`` (where the bow points) and the
+**course over ground** ``chi = psi + atan2(v, u)`` (the direction of the velocity).  Guidance laws,
+controllers and avoidance decisions speak of headings; obstacle observations carry courses over
+ground (the direction of their velocity).
+
+This module imports nothing else of usvlab but :mod:`usvlab.contract.kinematics`, so a plugin that
+imports it for the base classes stays light and the type-checking graph stays acyclic.
+"""
+
+from __future__ import annotations
+
+import functools
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict
+
+from .kinematics import body_to_ned
+
+Array = NDArray[np.float64]
+
+
+class ComponentParams(BaseModel):
+    """Base of every component's ``Params``: unknown fields are errors, values are frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+
+class Component(ABC):
+    """Common base: a static ``kind``, the ``family`` it belongs to and validated ``params``.
+
+    Parameters
+    ----------
+    params
+        An instance of ``cls.Params``, a mapping validated against it, or ``None`` for the
+        defaults.  Keyword arguments are merged into the mapping.
+
+    Attributes
+    ----------
+    kind
+        The name a scenario selects the component by (class attribute).
+    family
+        ``"plant"``, ``"traffic"``, ``"guidance"``, ``"avoidance"`` or ``"controller"``
+        (set by each family's base class).
+    nested_components
+        ``{params field: family}`` for params fields that hold a component choice
+        ``{kind, params}`` of another family; the scenario loader validates their params
+        against that component like the top-level components.
+    """
+
+    kind: ClassVar[str]
+    family: ClassVar[str]
+    Params = ComponentParams
+    params: ComponentParams
+    nested_components: ClassVar[dict[str, str]] = {}
+
+    def __init__(self, params: ComponentParams | Mapping[str, Any] | None = None, **kwargs: Any) -> None:
+        if isinstance(params, ComponentParams) and not kwargs:
+            if not isinstance(params, self.Params):
+                raise TypeError(f"{type(self).__name__} expects {self.Params.__name__}, got {type(params).__name__}")
+            self.params = params
+        else:
+            data = dict(params.model_dump() if isinstance(params, BaseModel) else (params or {}))
+            data.update(kwargs)
+            self.params = self.Params.model_validate(data)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.params!r})"
+
+
+# --------------------------------------------------------------------------- plant
+class PlantModel(Component):
+    """A 3-DOF vessel model ``M nu_dot + C(nu) nu + D(nu) nu = tau``, ``eta_dot = J(psi) nu`` (eq. 1).
+
+    A plant computes derivatives only; integration is the engine's job
+    (:mod:`usvlab.contract.integrators`).  Subclasses give the inertia matrix and the Coriolis plus
+    damping forces; a plant not of this form may override :meth:`nu_dot` directly.  Every
+    method works on a batch of ``n`` states.
+    """
+
+    family: ClassVar[str] = "plant"
+    _minv: Array | None = None
+
+    @abstractmethod
+    def mass_matrix(self) -> Array:
+        """Inertia matrix including added mass.
+
+        Returns
+        -------
+        ndarray, shape ``(3, 3)``
+            ``M`` in kg (surge, sway) and kg m^2 (yaw).
+        """
+
+    @abstractmethod
+    def hydrodynamic_forces(self, nu: Array) -> Array:
+        """Coriolis-centripetal plus damping forces ``C(nu) nu + D(nu) nu``.
+
+        Parameters
+        ----------
+        nu
+            Body velocities ``[u, v, r]``, shape ``(n, 3)`` (m/s, m/s, rad/s).
+
+        Returns
+        -------
+        ndarray, shape ``(n, 3)``
+            Forces and moment (N, N, N m).
+        """
+
+    def actuate(self, tau: Array) -> Array:
+        """Map commanded to applied generalised forces (actuator saturation); identity by default.
+
+        Parameters
+        ----------
+        tau
+            Commanded ``[tau_u, tau_v, tau_r]``, shape ``(n, 3)`` (N, N, N m).
+
+        Returns
+        -------
+        ndarray, shape ``(n, 3)``
+        """
+        return tau
+
+    def nu_dot(self, eta: Array, nu: Array, tau: Array) -> Array:
+        """Body accelerations of eq. (11): ``M^-1 (tau - C(nu) nu - D(nu) nu)``.
+
+        Parameters
+        ----------
+        eta, nu, tau
+            Pose ``(n, 3)`` (m, m, rad), body velocities ``(n, 3)`` and forces ``(n, 3)``.
+
+        Returns
+        -------
+        ndarray, shape ``(n, 3)``
+            ``[u_dot, v_dot, r_dot]`` (m/s^2, m/s^2, rad/s^2).
+        """
+        if self._minv is None:
+            self._minv = np.asarray(np.linalg.inv(self.mass_matrix()), dtype=np.float64)
+        result: Array = (self.actuate(tau) - self.hydrodynamic_forces(nu)) @ self._minv.T
+        return result
+
+    def eta_dot(self, eta: Array, nu: Array) -> Array:
+        """Kinematics of eq. (1), ``J(psi) nu``.
+
+        Parameters
+        ----------
+        eta, nu
+            Pose and body velocities, shape ``(n, 3)``.
+
+        Returns
+        -------
+        ndarray, shape ``(n, 3)``
+            ``[x_dot, y_dot, psi_dot]`` in NED (m/s, m/s, rad/s).
+        """
+        return body_to_ned(eta[:, 2], nu)
+
+
+# --------------------------------------------------------------------------- traffic
+@dataclass(frozen=True)
+class VesselState:
+    """Initial state of a vessel, as a traffic model receives it (independent of any file format).
+
+    Attributes
+    ----------
+    name
+        Unique name of the vessel.
+    position
+        ``[north, east]`` (m), shape ``(2,)``.
+    heading
+        Heading ``psi`` (rad, clockwise from north); the vessel starts without sway, so its
+        course over ground equals its heading.
+    speed
+        Surge speed ``u`` (m/s).
+    length
+        Hull length (m).
+    waypoints
+        Route ``[north, east]`` (m), shape ``(k, 2)``, for traffic models that follow one;
+        ``None`` if the scenario gives none.
+    """
+
+    name: str
+    position: Array
+    heading: float
+    speed: float
+    length: float
+    waypoints: Array | None = None
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Snapshot of the surrounding traffic at one instant.
+
+    Attributes
+    ----------
+    names
+        One name per obstacle vessel, ``m`` in all.
+    position
+        NED positions ``[north, east]`` (m), shape ``(m, 2)``.
+    velocity
+        NED velocities ``[v_north, v_east]`` (m/s), shape ``(m, 2)``.
+    length
+        Hull lengths (m), shape ``(m,)``.
+    """
+
+    names: tuple[str, ...]
+    position: Array
+    velocity: Array
+    length: Array
+
+    @classmethod
+    def empty(cls) -> Obstacles:
+        """No obstacle at all."""
+        return cls((), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @property
+    def speed(self) -> Array:
+        """Speed over ground (m/s), shape ``(m,)``."""
+        return np.hypot(self.velocity[:, 0], self.velocity[:, 1])
+
+    @property
+    def course(self) -> Array:
+        """Course over ground (rad, clockwise from north), shape ``(m,)``."""
+        return np.arctan2(self.velocity[:, 1], self.velocity[:, 0])
+
+
+class Vessel(Protocol):
+    """A vessel under closed-loop control, as :attr:`TrafficContext.make_vessel` builds one.
+
+    It runs guidance, avoidance, controller and plant with the engine's integrator and its
+    finiteness and divergence checks (the same object the engine uses for the own ship).
+    """
+
+    name: str
+
+    @property
+    def eta(self) -> Array:
+        """Present pose ``[x, y, psi]``, shape ``(3,)``."""
+        ...
+
+    @property
+    def nu(self) -> Array:
+        """Present body velocities ``[u, v, r]``, shape ``(3,)``."""
+        ...
+
+    @property
+    def velocity(self) -> Array:
+        """Present NED velocity ``[v_north, v_east]`` (m/s), shape ``(2,)``."""
+        ...
+
+    @property
+    def mode(self) -> str:
+        """Mode of the vessel's avoidance policy after its last decision."""
+        ...
+
+    def decide(self, t: float, obstacles: Obstacles) -> None:
+        """Guidance, avoidance and control at time ``t`` (s), seeing ``obstacles``."""
+        ...
+
+    def advance(self, t: float) -> None:
+        """Integrate the plant from ``t`` to ``t + dt`` with the forces of the last decision."""
+        ...
+
+
+#: A component choice as a scenario gives it: ``{"kind": ..., "params": {...}}``.
+ComponentChoice = Mapping[str, Any]
+
+
+class VesselFactory(Protocol):
+    """Builds a closed-loop :class:`Vessel` (see :attr:`TrafficContext.make_vessel`)."""
+
+    def __call__(
+        self, state: VesselState, route: Array, speed: float, components: Mapping[str, ComponentChoice], seed: int
+    ) -> Vessel:
+        """A vessel starting from ``state`` following ``route`` (``(k, 2)``, m) at ``speed`` (m/s).
+
+        ``components`` maps the families ``plant``, ``guidance``, ``avoidance`` and
+        ``controller`` to their choice; ``seed`` seeds the generator handed to its policy.
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class TrafficContext:
+    """What a traffic model may use to build vessels of its own (see :meth:`TrafficModel.bind`).
+
+    Attributes
+    ----------
+    dt
+        Sampling period ``T`` (s).
+    own_length
+        The own ship's hull length (m), for vessels that see it as an obstacle.
+    make_vessel
+        Factory of closed-loop vessels (guidance, avoidance, controller, plant, the run's
+        integrator and its checks) from component choices.
+    """
+
+    dt: float
+    own_length: float
+    make_vessel: VesselFactory
+
+
+class TrafficModel(Component):
+    """Motion of the obstacle vessels.
+
+    A closed-form model (constant velocity) implements :meth:`reset` and :meth:`observe` only.
+    A model whose vessels react to the own ship also implements :meth:`advance`, which the
+    engine calls once per step after the own ship has decided; :meth:`observe` then returns
+    the state reached.
+    """
+
+    family: ClassVar[str] = "traffic"
+    #: Whether the model follows the obstacles' ``waypoints``; a scenario giving waypoints to a
+    #: model that ignores them is refused at validation, naming the kinds that follow them.
+    uses_waypoints: ClassVar[bool] = False
+    context: TrafficContext
+
+    def bind(self, context: TrafficContext) -> None:
+        """Called once before :meth:`reset` with the run's sampling period and vessel factory."""
+        self.context = context
+
+    @abstractmethod
+    def reset(self, vessels: Sequence[VesselState], rng: np.random.Generator) -> None:
+        """Start from the obstacles' initial states at ``t = 0``.
+
+        Parameters
+        ----------
+        vessels
+            One initial state per obstacle, in the scenario's order.
+        rng
+            Generator seeded from the scenario.
+        """
+
+    @abstractmethod
+    def observe(self, t: float) -> Obstacles:
+        """The obstacle states at time ``t`` (s); ``t`` never decreases between calls."""
+
+    def advance(self, t: float, dt: float, own_eta: Array, own_nu: Array) -> None:
+        """Move the traffic from ``t`` to ``t + dt`` (s) seeing the own ship at ``t``; no-op by default.
+
+        Parameters
+        ----------
+        own_eta, own_nu
+            The own ship's pose and body velocities at ``t``, shape ``(3,)`` each.
+        """
+
+
+# --------------------------------------------------------------------------- guidance
+@dataclass(frozen=True)
+class GuidanceCommand:
+    """What a guidance law asks for, one entry per batch row (arrays of shape ``(n,)``).
+
+    Attributes
+    ----------
+    speed
+        Desired surge speed ``u_d`` (m/s).
+    heading
+        Desired heading ``psi_d`` (rad).
+    yaw_rate
+        Feed-forward ``psi_d_dot`` (rad/s), zero if the law gives none.
+    cross_track_error
+        Signed cross-track error ``e`` (m), positive to starboard of the path.
+    """
+
+    speed: Array
+    heading: Array
+    yaw_rate: Array
+    cross_track_error: Array
+
+
+class GuidanceLaw(Component):
+    """Path following: from the route and the own state to ``(u_d, psi_d)``.
+
+    :meth:`update` is called once per step with the real ship state and may change the law's
+    internal state (active leg, integrator); :meth:`guide` is pure and vectorised, so a policy
+    may query it for predicted states.
+    """
+
+    family: ClassVar[str] = "guidance"
+
+    @abstractmethod
+    def reset(self, route: Array, speed: float) -> None:
+        """Set the route and the path-following speed.
+
+        Parameters
+        ----------
+        route
+            Waypoints ``[north, east]`` (m), shape ``(k, 2)``, ``k >= 2``.
+        speed
+            Path-following surge speed (m/s).
+        """
+
+    @abstractmethod
+    def update(self, t: float, eta: Array, nu: Array, dt: float) -> None:
+        """Advance the internal state with the ship's ``eta``, ``nu`` (shape ``(3,)``) at time ``t`` (s)."""
+
+    @abstractmethod
+    def guide(self, t: float, eta: Array, nu: Array) -> GuidanceCommand:
+        """The command for states ``eta``, ``nu`` of shape ``(n, 3)`` (fields of shape ``(n,)``)."""
+
+    @property
+    @abstractmethod
+    def finished(self) -> bool:
+        """True once the last waypoint's acceptance circle has been reached."""
+
+    @property
+    @abstractmethod
+    def active_leg(self) -> int:
+        """Index ``k`` of the waypoint being steered to (``1 <= k < len(route)``)."""
+
+
+# --------------------------------------------------------------------------- controller
+class Controller(Component):
+    """Motion control: from the reference ``(u_d, psi_d, r_d)`` to ``tau``.
+
+    A model-based controller reads the plant it is bound to through the plant's public
+    interface only (``mass_matrix``, ``hydrodynamic_forces``).  :meth:`control` is pure and
+    vectorised: avoidance policies call it for predictions.
+    """
+
+    family: ClassVar[str] = "controller"
+    plant: PlantModel
+
+    def bind(self, plant: PlantModel) -> None:
+        """Called once before a run with the plant being controlled."""
+        self.plant = plant
+
+    @abstractmethod
+    def control(self, eta: Array, nu: Array, speed: Array, heading: Array, yaw_rate: Array) -> Array:
+        """Generalised forces for a batch of states and references.
+
+        Parameters
+        ----------
+        eta, nu
+            States, shape ``(n, 3)``.
+        speed, heading, yaw_rate
+            References ``u_d`` (m/s), ``psi_d`` (rad), ``r_d`` (rad/s), shape ``(n,)``.
+
+        Returns
+        -------
+        ndarray, shape ``(n, 3)``
+            ``tau`` (N, N, N m).
+        """
+
+
+# --------------------------------------------------------------------------- avoidance
+class Integrate(Protocol):
+    """One step of the run's integrator on the own ship's plant (zero-order hold on ``tau``)."""
+
+    def __call__(self, eta: Array, nu: Array, tau: Array, dt: float) -> tuple[Array, Array]:
+        """``(eta, nu)`` at ``t + dt`` from arrays of shape ``(n, 3)``."""
+        ...
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    """Predicted state per candidate at the end of its manoeuvre.
+
+    Attributes
+    ----------
+    t
+        Time ``t_i`` (s) at which the course change is accomplished (or the cap), shape ``(n,)``.
+    eta, nu
+        States at ``t_i``, shape ``(n, 3)``.
+    steps
+        Integration steps taken, summed over candidates (candidate-steps).
+    """
+
+    t: Array
+    eta: Array
+    nu: Array
+    steps: int
+
+
+class ClosedLoopRollout(Protocol):
+    """Closed-loop prediction of the own ship for many constant references (eqs. 11-12, Fig. 7).
+
+    For every candidate ``(speeds[i], headings[i])`` the controller drives the plant from
+    ``(eta0, nu0)`` until the heading error is below ``tolerance`` (rad) or ``max_steps``
+    steps of ``dt`` (s) have passed.  ``eta0``, ``nu0`` have shape ``(3,)``, the candidates
+    ``(n,)``.
+    """
+
+    def __call__(
+        self, eta0: Array, nu0: Array, speeds: Array, headings: Array, dt: float, tolerance: float, max_steps: int
+    ) -> RolloutResult:
+        """Predicted states per candidate (see the class docstring)."""
+        ...
+
+
+@dataclass(frozen=True)
+class AvoidanceContext:
+    """What an avoidance policy may use besides the per-step inputs.
+
+    Attributes
+    ----------
+    plant, controller
+        The own ship's model and its (bound) controller, for predictions.
+    integrate
+        The run's integrator on this plant: ``integrate(eta, nu, tau, dt) -> (eta, nu)``.
+    rollout
+        The closed-loop rollout to use: a compiled one offered by a plugin for this plant,
+        controller and integrator (hook ``usvlab_closed_loop_rollout``) or the vectorised
+        reference :class:`usvlab.contract.rollout.ReferenceRollout`.
+    dt
+        Sampling period ``T`` (s).
+    own_length
+        Own hull length (m).
+    rng
+        Random generator seeded from the scenario.
+    d_min
+        The scenario's safe distance (m, ``Scenario.d_min``, eqs. (5)-(6) of the paper): a policy
+        takes it unless its own parameters give one.
+    """
+
+    plant: PlantModel
+    controller: Controller
+    integrate: Integrate
+    rollout: ClosedLoopRollout
+    dt: float
+    own_length: float
+    rng: np.random.Generator
+    d_min: float = 20.0
+
+
+@dataclass(frozen=True)
+class AvoidanceDecision:
+    """The reference sent to the controller and the mode the policy is in.
+
+    Attributes
+    ----------
+    speed
+        Reference surge speed ``u`` (m/s).
+    heading
+        Reference heading ``psi`` (rad).
+    mode
+        One of the policy's :attr:`AvoidancePolicy.modes` (recorded every step).
+    yaw_rate
+        Feed-forward yaw rate (rad/s).
+    target
+        Optionally, the obstacle the decision is about (recorded as ``avoidance_target``).
+    searched
+        The decision comes from a full search (recorded as ``searched``; counted by the metric
+        ``searches``), not from keeping an earlier decision or passing the command through.
+    """
+
+    speed: float
+    heading: float
+    mode: str
+    yaw_rate: float = 0.0
+    target: str | None = None
+    searched: bool = False
+
+
+@functools.cache
+def _first_passive(cls: type[AvoidancePolicy]) -> str:
+    return next(m for m in cls.modes if m in cls.passive_modes)
+
+
+class AvoidancePolicy(Component):
+    """Collision avoidance inside set-based guidance (Fig. 10 of the paper).
+
+    Given the own state, the obstacles and the guidance's desired speed and heading, return
+    the reference for the controller and a mode name out of :attr:`modes`.  The modes in
+    :attr:`passive_modes` mean "following the path" (the guidance's command passed through);
+    every other mode counts as avoiding in the metrics and figures.
+    """
+
+    family: ClassVar[str] = "avoidance"
+    modes: ClassVar[tuple[str, ...]] = ("path_following", "avoiding")
+    passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following"})
+    context: AvoidanceContext
+
+    def reset(self, context: AvoidanceContext) -> None:
+        """Called once before a run."""
+        self.context = context
+
+    @abstractmethod
+    def decide(self, t: float, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand) -> AvoidanceDecision:
+        """The decision at time ``t`` (s).
+
+        Parameters
+        ----------
+        eta, nu
+            The own ship's pose and body velocities, shape ``(3,)`` each.
+        obstacles
+            The traffic at ``t``.
+        command
+            The guidance's command for the own ship (fields of shape ``(1,)``).
+        """
+
+    def passes_through(self, command: GuidanceCommand, mode: str | None = None) -> AvoidanceDecision:
+        """The guidance's command unchanged, in a passive mode (the first of :attr:`passive_modes`
+        in :attr:`modes` order unless ``mode`` is given)."""
+        if mode is None:
+            mode = _first_passive(type(self))
+        return AvoidanceDecision(float(command.speed[0]), float(command.heading[0]), mode, float(command.yaw_rate[0]))

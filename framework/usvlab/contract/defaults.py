@@ -1,0 +1,22 @@
+"""The built-in components the core's commands use when told nothing else, named in one table.
+
+The core imports no plugin: where a command needs a component by default (the policies
+``usvlab compare`` runs, the sampler of ``usvlab montecarlo``, the variants of ``usvlab
+ablation``), it names it here and looks it up in the registry like any other, so a third-party
+package could stand in for it.
+"""
+
+from __future__ import annotations
+
+#: The policies of ``compare``, ``paper``, ``batch`` and Monte-Carlo specs: the paper's method
+#: and its two baselines.
+DEFAULT_POLICIES: tuple[str, ...] = ("pvo", "vo", "sbg_srf")
+#: The policies of ``usvlab sweep``: the two velocity-obstacle methods whose parameters a sweep varies.
+SWEEP_POLICIES: tuple[str, ...] = ("pvo", "vo")
+#: The scenario generator of the suites ``usvlab bench`` times batches on.
+SUITE_GENERATOR = "colreg"
+#: The scenario generator that draws the samples of ``usvlab montecarlo``.
+MONTE_CARLO_GENERATOR = "random_encounters"
+#: The bundled policies file (a template folder's file, see :mod:`usvlab.sim.templates`) holding the
+#: variants of ``usvlab ablation``.
+ABLATION_VARIANTS = "ablation/variants.yaml"

@@ -1,0 +1,121 @@
+"""The component families, declared once.
+
+A :class:`Family` record says which base class a component of the family derives from, which
+hook registers it, which component a scenario uses when it names none, and which conformance
+check (:mod:`usvlab.study.conformance`) its members must pass.  The registry, the scenario schema,
+the engine's builder, the conformance checker and the command line iterate :data:`FAMILIES`;
+adding a family is one record here and its registration hook in :mod:`usvlab.contract.hookspecs`.
+
+:data:`TOOLS` declares, the same way, the families that are not parts of a scenario's vessel
+(metrics, scenario generators, batch executors; see :mod:`usvlab.contract.extensions`); the registry
+loads :data:`ALL_FAMILIES`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from . import hookspecs
+from .components import AvoidancePolicy, Component, Controller, GuidanceLaw, PlantModel, TrafficModel
+from .extensions import Executor, Metric, ScenarioGenerator
+
+
+@dataclass(frozen=True)
+class Family:
+    """One family of components.
+
+    Attributes
+    ----------
+    name
+        The family's name, as in ``components.<name>`` of a scenario.
+    base
+        The base class every member derives from.
+    hook
+        The ``usvlab_register_*`` hook specification that registers members.
+    default
+        The member a scenario uses when it names none.
+    description
+        One line for listings and the documentation.
+    check
+        Name of the family's check function in :mod:`usvlab.study.conformance` (empty: none).
+    """
+
+    name: str
+    base: type[Component]
+    hook: Callable[..., None]
+    default: str
+    description: str
+    check: str
+
+    @property
+    def hook_name(self) -> str:
+        """Name of the registration hook, e.g. ``usvlab_register_plants``."""
+        return self.hook.__name__
+
+
+FAMILIES: dict[str, Family] = {
+    f.name: f
+    for f in (
+        Family(
+            "plant",
+            PlantModel,
+            hookspecs.usvlab_register_plants,
+            "fossen3dof",
+            "vessel dynamics: derivatives of eta and nu",
+            "check_plant",
+        ),
+        Family(
+            "traffic",
+            TrafficModel,
+            hookspecs.usvlab_register_traffic,
+            "constant_velocity",
+            "motion of the obstacle vessels",
+            "check_traffic",
+        ),
+        Family(
+            "guidance",
+            GuidanceLaw,
+            hookspecs.usvlab_register_guidance,
+            "los",
+            "path following: desired speed and heading",
+            "check_guidance",
+        ),
+        Family(
+            "avoidance",
+            AvoidancePolicy,
+            hookspecs.usvlab_register_avoidance,
+            "none",
+            "collision avoidance between guidance and controller",
+            "check_avoidance",
+        ),
+        Family(
+            "controller",
+            Controller,
+            hookspecs.usvlab_register_controllers,
+            "pd",
+            "motion control: forces from the reference",
+            "check_controller",
+        ),
+    )
+}
+
+#: The evaluation families: chosen on the command line, not in a scenario.
+TOOLS: dict[str, Family] = {
+    f.name: f
+    for f in (
+        Family("metric", Metric, hookspecs.usvlab_register_metrics, "core", "values computed from a stored run", "check_metric"),
+        Family(
+            "generator",
+            ScenarioGenerator,
+            hookspecs.usvlab_register_generators,
+            "colreg",
+            "scenario suites drawn from a seed",
+            "check_generator",
+        ),
+        Family("executor", Executor, hookspecs.usvlab_register_executors, "local", "where a batch's runs are computed", ""),
+    )
+}
+
+#: Every family the registry loads.
+ALL_FAMILIES: dict[str, Family] = {**FAMILIES, **TOOLS}

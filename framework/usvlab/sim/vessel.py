@@ -1,0 +1,509 @@
+"""One vessel under closed-loop control: guidance, avoidance, controller, plant and integrator.
+
+The engine steps a :class:`ClosedLoopVessel` for the own ship, and a traffic model whose
+obstacles navigate themselves (``reactive``) steps one per obstacle, so every vessel gets the
+same checks: each component's output has the type and shape its contract promises and is
+finite, the avoidance mode is one the policy declares, and the state stays finite and within
+the divergence limits.  A violation stops the run with a :class:`usvlab.SimulationError`
+naming the time and the component.
+
+Components cannot change what they are handed: the vessel's state (``eta``, ``nu``), the
+obstacles, the guidance command a policy sees and the forces the plant integrates are
+read-only arrays (views, no copies), so a component that writes into one stops the run with a
+:class:`usvlab.SimulationError` naming it (:func:`call`) instead of silently changing the
+result.  What a component may keep and change as its own (the route a guidance law is reset
+with, the references handed to the controller) is a fresh copy.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, TypeVar
+
+import numpy as np
+
+from ..contract.components import (
+    Array,
+    AvoidanceContext,
+    AvoidanceDecision,
+    AvoidancePolicy,
+    ClosedLoopRollout,
+    Component,
+    ComponentChoice,
+    Controller,
+    GuidanceCommand,
+    GuidanceLaw,
+    Obstacles,
+    PlantModel,
+    VesselFactory,
+    VesselState,
+)
+from ..contract.errors import SimulationError
+from ..contract.integrators import INTEGRATORS
+from ..contract.kinematics import ned_velocity, wrap_angle
+from ..contract.rollout import ReferenceRollout
+from .registry import Registry
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Divergence limits of a vessel's state: ``|u|, |v| <= max_speed`` (m/s), ``|r| <= max_yaw_rate`` (rad/s)."""
+
+    max_speed: float = 100.0
+    max_yaw_rate: float = 10.0
+
+
+#: What a component of each family is called in messages.
+FAMILY_NOUNS: Mapping[str, str] = MappingProxyType(
+    {
+        "plant": "plant",
+        "traffic": "traffic model",
+        "guidance": "guidance law",
+        "avoidance": "avoidance policy",
+        "controller": "controller",
+    }
+)
+
+#: What :func:`call` says each component was handed read-only.
+OWN_STATE = "the own ship's state eta, nu"
+POLICY_INPUTS = "the own ship's state eta, nu, the obstacles or the guidance command"
+PLANT_INPUTS = "the vessel's state eta, nu or the force tau"
+TRAFFIC_INPUTS = "the own ship's state eta, nu or the state of a vessel it built"
+
+
+def describe(component: object, fallback: str = "") -> str:
+    """``avoidance policy 'pvo'``: a component's family and kind, as messages name it."""
+    if isinstance(component, Component):
+        return f"{FAMILY_NOUNS.get(component.family, component.family)} {component.kind!r}"
+    return fallback
+
+
+def wrote_read_only(exc: BaseException) -> bool:
+    """``exc`` is numpy's (or numba's) refusal to write into a read-only array."""
+    text = str(exc)
+    return (isinstance(exc, ValueError) and "read-only" in text) or "readonly array" in text
+
+
+def call(component: str, t: float, fn: Callable[..., T], *args: Any, given: str = "", owner: str = "") -> T:
+    """Call a component method; any exception becomes a :class:`SimulationError` naming ``component`` and ``t``.
+
+    Parameters
+    ----------
+    component
+        The family (with a prefix for a traffic vessel's components), the error's ``component``.
+    t
+        Simulated time (s).
+    fn, args
+        The method and its arguments.
+    given
+        What the arguments hold read-only (e.g. :data:`OWN_STATE`): a write into one of them is
+        reported as such, naming ``owner``.
+    owner
+        The component in that message; default: the family and kind of ``fn``'s object.
+    """
+    try:
+        return fn(*args)
+    except SimulationError:
+        raise
+    except Exception as exc:
+        if given and wrote_read_only(exc):
+            who = owner or describe(getattr(fn, "__self__", None), component)
+            raise SimulationError(
+                f"{who} wrote into an array it was given read-only ({given}): {type(exc).__name__}: {exc}; "
+                "a component must not change its inputs (copy one with np.array(a) to work on it)",
+                time=t,
+                component=component,
+            ) from exc
+        raise SimulationError(f"{type(exc).__name__}: {exc}", time=t, component=component) from exc
+
+
+def readonly(a: Array) -> Array:
+    """A read-only view of ``a`` (no copy); anything not an ndarray is converted to a float array first."""
+    if not isinstance(a, np.ndarray):
+        a = np.asarray(a, dtype=float)
+    view = a.view()
+    view.setflags(write=False)
+    return view
+
+
+# The snapshots handed to a policy are rebuilt every step.  Exactly these frozen dataclasses
+# (no __post_init__, no __slots__) are filled in directly, which halves what their __init__
+# costs; a subclass (which may carry more fields) is rebuilt with dataclasses.replace.
+_new = object.__new__
+_FILL_IN = frozenset(c for c in (Obstacles, GuidanceCommand) if not hasattr(c, "__post_init__") and "__slots__" not in c.__dict__)
+
+
+def readonly_obstacles(obstacles: Obstacles) -> Obstacles:
+    """The same snapshot with read-only views of its arrays (no copies) and its names as a tuple.
+
+    Raises
+    ------
+    TypeError, ValueError
+        If an array cannot be read as an array of numbers.
+    """
+    try:
+        p, v, length = obstacles.position.view(), obstacles.velocity.view(), obstacles.length.view()
+    except AttributeError:  # not ndarrays: converted
+        p, v, length = readonly(obstacles.position), readonly(obstacles.velocity), readonly(obstacles.length)
+    p.setflags(write=False)
+    v.setflags(write=False)
+    length.setflags(write=False)
+    names = obstacles.names if type(obstacles.names) is tuple else tuple(obstacles.names)
+    if type(obstacles) not in _FILL_IN:
+        return dataclasses.replace(obstacles, names=names, position=p, velocity=v, length=length)
+    out: Obstacles = _new(Obstacles)
+    d = out.__dict__
+    d["names"], d["position"], d["velocity"], d["length"] = names, p, v, length
+    return out
+
+
+def readonly_command(cmd: GuidanceCommand) -> GuidanceCommand:
+    """The same command with read-only views of its arrays (no copies).
+
+    Raises
+    ------
+    TypeError, ValueError
+        If an array cannot be read as an array of numbers.
+    """
+    try:
+        u, psi, r, e = cmd.speed.view(), cmd.heading.view(), cmd.yaw_rate.view(), cmd.cross_track_error.view()
+    except AttributeError:  # not ndarrays: converted
+        u, psi, r, e = readonly(cmd.speed), readonly(cmd.heading), readonly(cmd.yaw_rate), readonly(cmd.cross_track_error)
+    u.setflags(write=False)
+    psi.setflags(write=False)
+    r.setflags(write=False)
+    e.setflags(write=False)
+    if type(cmd) not in _FILL_IN:
+        return dataclasses.replace(cmd, speed=u, heading=psi, yaw_rate=r, cross_track_error=e)
+    out: GuidanceCommand = _new(GuidanceCommand)
+    d = out.__dict__
+    d["speed"], d["heading"], d["yaw_rate"], d["cross_track_error"] = u, psi, r, e
+    return out
+
+
+def _finite(values: tuple[float, ...], what: str, t: float, component: str) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise SimulationError(f"{what} is not finite ({[float(v) for v in values]})", time=t, component=component)
+
+
+def avoidance_context(
+    registry: Registry,
+    plant: PlantModel,
+    controller: Controller,
+    integrator: str = "semi_implicit_euler",
+    dt: float = 0.1,
+    own_length: float = 8.0,
+    rng: np.random.Generator | None = None,
+    *,
+    compiled_rollout: bool = True,
+    d_min: float = 20.0,
+) -> AvoidanceContext:
+    """The context a policy is reset with.
+
+    Parameters
+    ----------
+    registry
+        Asked for a compiled rollout of this plant, controller and integrator (hook
+        ``usvlab_closed_loop_rollout``) when ``compiled_rollout`` is set.
+    plant, controller
+        The vessel's plant and its bound controller.
+    integrator
+        Name of the run's integrator (:data:`usvlab.contract.integrators.INTEGRATORS`).
+    dt
+        Sampling period (s).
+    own_length
+        Hull length (m).
+    rng
+        Generator handed to the policy (default: seeded with 0).
+    compiled_rollout
+        Use a plugin's compiled rollout when one is offered; otherwise the reference.
+    d_min
+        The scenario's safe distance (m), :attr:`AvoidanceContext.d_min`.
+    """
+    integrate_fn = INTEGRATORS[integrator]
+
+    def integrate(eta: Array, nu: Array, tau: Array, dt: float) -> tuple[Array, Array]:
+        return integrate_fn(plant, eta, nu, tau, dt)
+
+    fast = registry.closed_loop_rollout(plant, controller, integrator) if compiled_rollout else None
+    rollout: ClosedLoopRollout = fast if fast is not None else ReferenceRollout(controller, integrate)
+    return AvoidanceContext(plant, controller, integrate, rollout, dt, own_length, rng or np.random.default_rng(0), d_min)
+
+
+class ClosedLoopVessel:
+    """A vessel stepped by the engine: decide at ``t``, then integrate to ``t + dt``.
+
+    Parameters
+    ----------
+    name
+        The vessel's name (``own`` for the own ship).
+    plant, guidance, avoidance, controller
+        Its components, the controller bound to the plant; the guidance is reset with the
+        route and the policy with ``context`` here.
+    context
+        The avoidance context (integrator, rollout, ``dt``, generator).
+    route, speed
+        Route ``(k, 2)`` (m) and path-following speed (m/s) for the guidance law.
+    state
+        Initial pose and surge speed.
+    limits
+        Divergence limits.
+    component_prefix
+        Prefix of the component names in error messages (``"traffic OV1 "`` for an obstacle).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        plant: PlantModel,
+        guidance: GuidanceLaw,
+        avoidance: AvoidancePolicy,
+        controller: Controller,
+        context: AvoidanceContext,
+        route: Array,
+        speed: float,
+        state: VesselState,
+        limits: Limits,
+        component_prefix: str = "",
+    ) -> None:
+        self.name = name
+        self.plant, self.guidance, self.avoidance, self.controller = plant, guidance, avoidance, controller
+        self.integrate = context.integrate
+        self.dt = context.dt
+        self._limits = (float(limits.max_speed), float(limits.max_speed), float(limits.max_yaw_rate))
+        self._limit_text = (
+            f"|u|,|v| <= {limits.max_speed} m/s, |r| <= {limits.max_yaw_rate} rad/s (engine.max_speed, engine.max_yaw_rate)"
+        )
+        p = component_prefix
+        self._names = {f: f"{p}{f}" for f in ("plant", "guidance", "avoidance", "controller")}
+        self._plant_name = describe(plant)
+        self._modes = frozenset(avoidance.modes)
+        self._passive = avoidance.passive_modes
+        # the route is the guidance law's own copy (it may keep and change it)
+        call(self._names["guidance"], 0.0, guidance.reset, np.array(route, dtype=float), float(speed))
+        call(self._names["avoidance"], 0.0, avoidance.reset, context)
+        self._eta = np.array([[state.position[0], state.position[1], wrap_angle(float(state.heading))]])
+        self._nu = np.array([[float(state.speed), 0.0, 0.0]])
+        self._eta.setflags(write=False)  # the state is handed to every component: read-only
+        self._nu.setflags(write=False)
+        self.command: GuidanceCommand | None = None
+        self.decision: AvoidanceDecision | None = None
+        self.tau: Array = readonly(np.zeros((1, 3)))
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def eta(self) -> Array:
+        """Present pose ``[x, y, psi]``, shape ``(3,)``, read-only."""
+        return self._eta[0]
+
+    @property
+    def nu(self) -> Array:
+        """Present body velocities ``[u, v, r]``, shape ``(3,)``, read-only."""
+        return self._nu[0]
+
+    @property
+    def velocity(self) -> Array:
+        """Present NED velocity ``[v_north, v_east]`` (m/s), shape ``(2,)``."""
+        return ned_velocity(self._eta[0], self._nu[0])
+
+    @property
+    def mode(self) -> str:
+        """The avoidance mode of the last decision (``""`` before the first one)."""
+        return self.decision.mode if self.decision is not None else ""
+
+    @property
+    def avoiding(self) -> bool:
+        """The last decision was in a mode that is not one of the policy's passive modes."""
+        return self.decision is not None and self.decision.mode not in self._passive
+
+    # -- one step ----------------------------------------------------------------------------
+    def decide(self, t: float, obstacles: Obstacles) -> None:
+        """Guidance, avoidance and control at ``t`` (s): sets :attr:`command`, :attr:`decision`, :attr:`tau`.
+
+        The components get the state read-only; the policy gets read-only views of the
+        obstacles and of the guidance command (the engine records the originals).
+        """
+        n = self._names
+        eta, nu = self._eta, self._nu
+        call(n["guidance"], t, self.guidance.update, t, eta[0], nu[0], self.dt, given=OWN_STATE)
+        cmd = call(n["guidance"], t, self.guidance.guide, t, eta, nu, given=OWN_STATE)
+        if not isinstance(cmd, GuidanceCommand):
+            raise SimulationError(
+                f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand", time=t, component=n["guidance"]
+            )
+        try:
+            values = (float(cmd.speed[0]), float(cmd.heading[0]), float(cmd.yaw_rate[0]))
+        except (TypeError, IndexError, ValueError) as exc:
+            raise SimulationError(
+                f"guide() fields must be arrays of shape (1,): {exc}", time=t, component=n["guidance"]
+            ) from None
+        _finite(values, "guidance command", t, n["guidance"])
+        try:
+            shown = readonly_command(cmd)
+        except (TypeError, ValueError) as exc:
+            raise SimulationError(f"guide() fields must be arrays of numbers: {exc}", time=t, component=n["guidance"]) from None
+        try:
+            seen = readonly_obstacles(obstacles)
+        except (TypeError, ValueError) as exc:
+            raise SimulationError(f"the obstacles are not arrays of numbers: {exc}", time=t, component="traffic") from None
+        decision = call(n["avoidance"], t, self.avoidance.decide, t, eta[0], nu[0], seen, shown, given=POLICY_INPUTS)
+        if not isinstance(decision, AvoidanceDecision):
+            raise SimulationError(
+                f"decide() returned {type(decision).__name__}, expected usvlab.AvoidanceDecision",
+                time=t,
+                component=n["avoidance"],
+            )
+        _finite((decision.speed, decision.heading, decision.yaw_rate), "avoidance reference", t, n["avoidance"])
+        if decision.mode not in self._modes:
+            raise SimulationError(
+                f"mode {decision.mode!r} is not one of {self.avoidance.modes}", time=t, component=n["avoidance"]
+            )
+        tau = call(
+            n["controller"],
+            t,
+            self.controller.control,
+            eta,
+            nu,
+            np.array([decision.speed]),  # fresh references: the controller's own
+            np.array([wrap_angle(decision.heading)]),
+            np.array([decision.yaw_rate]),
+            given=OWN_STATE,
+        )
+        if not isinstance(tau, np.ndarray) or tau.shape != (1, 3):
+            raise SimulationError(
+                f"control() returned {type(tau).__name__} of shape {getattr(tau, 'shape', None)}, "
+                "expected an array of shape (1, 3)",
+                time=t,
+                component=n["controller"],
+            )
+        if not all(map(math.isfinite, tau[0].tolist())):
+            raise SimulationError(f"control force tau is not finite ({tau[0].tolist()})", time=t, component=n["controller"])
+        tau = tau.view()  # the plant gets tau read-only (the controller may reuse its array)
+        tau.setflags(write=False)
+        self.command, self.decision, self.tau = cmd, decision, tau
+
+    def advance(self, t: float) -> None:
+        """Integrate from ``t`` to ``t + dt`` with the last decision's forces; checks the new state."""
+        name = self._names["plant"]
+        eta, nu = call(
+            name, t, self.integrate, self._eta, self._nu, self.tau, self.dt, given=PLANT_INPUTS, owner=self._plant_name
+        )
+        t1 = t + self.dt
+        ev, nv = eta[0].tolist(), nu[0].tolist()
+        if not all(map(math.isfinite, ev + nv)):
+            raise SimulationError(f"state became non-finite (eta={ev}, nu={nv})", time=t1, component=name)
+        speed_limit, yaw_limit = self._limits[0], self._limits[2]
+        if abs(nv[0]) > speed_limit or abs(nv[1]) > speed_limit or abs(nv[2]) > yaw_limit:
+            raise SimulationError(f"state diverged: nu = {nv} exceeds the limits {self._limit_text}", time=t1, component=name)
+        try:
+            eta[0, 2] = wrap_angle(ev[2])
+        except ValueError:  # not a fresh array
+            eta = eta.copy()
+            eta[0, 2] = wrap_angle(ev[2])
+        eta.setflags(write=False)  # fresh arrays of the integrator, from now on handed out read-only
+        nu.setflags(write=False)
+        self._eta, self._nu = eta, nu
+
+
+def build_vessel(
+    registry: Registry,
+    state: VesselState,
+    *,
+    route: Array,
+    speed: float,
+    components: Mapping[str, ComponentChoice],
+    integrator: str,
+    dt: float,
+    limits: Limits,
+    seed: int | np.random.Generator,
+    compiled_rollout: bool = True,
+    component_prefix: str = "",
+    d_min: float = 20.0,
+) -> ClosedLoopVessel:
+    """Build a :class:`ClosedLoopVessel` from component choices ``{family: {kind, params}}``.
+
+    ``components`` must hold ``plant``, ``guidance``, ``avoidance`` and ``controller``; ``d_min`` is the
+    scenario's safe distance (m) handed to the policy in its context.
+    """
+
+    def choice(family: str) -> tuple[str, Mapping[str, Any]]:
+        c = components[family]
+        return str(c["kind"]), c.get("params") or {}
+
+    plant = registry.build(PlantModel, *choice("plant"))
+    controller = registry.build(Controller, *choice("controller"))
+    guidance = registry.build(GuidanceLaw, *choice("guidance"))
+    avoidance = registry.build(AvoidancePolicy, *choice("avoidance"))
+    controller.bind(plant)
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    context = avoidance_context(
+        registry, plant, controller, integrator, dt, state.length, rng, compiled_rollout=compiled_rollout, d_min=d_min
+    )
+    return ClosedLoopVessel(
+        state.name,
+        plant=plant,
+        guidance=guidance,
+        avoidance=avoidance,
+        controller=controller,
+        context=context,
+        route=route,
+        speed=speed,
+        state=state,
+        limits=limits,
+        component_prefix=component_prefix,
+    )
+
+
+def vessel_factory(
+    registry: Registry, integrator: str, dt: float, limits: Limits, *, compiled_rollout: bool = True, d_min: float = 20.0
+) -> VesselFactory:
+    """The :class:`usvlab.VesselFactory` a traffic model's context carries: vessels built with the run's
+    integrator, sampling period, limits and safe distance ``d_min`` (m), their errors named
+    ``traffic <name> <family>``."""
+
+    def make_vessel(
+        state: VesselState, route: Array, speed: float, components: Mapping[str, ComponentChoice], seed: int
+    ) -> ClosedLoopVessel:
+        return build_vessel(
+            registry,
+            state,
+            route=route,
+            speed=speed,
+            components=components,
+            integrator=integrator,
+            dt=dt,
+            limits=limits,
+            seed=seed,
+            compiled_rollout=compiled_rollout,
+            component_prefix=f"traffic {state.name} ",
+            d_min=d_min,
+        )
+
+    return make_vessel
+
+
+def bound_policy(
+    registry: Registry,
+    kind: str,
+    params: Mapping[str, Any] | None = None,
+    *,
+    plant: str = "fossen3dof",
+    controller: str = "pd",
+    integrator: str = "semi_implicit_euler",
+    dt: float = 0.1,
+    compiled_rollout: bool = True,
+) -> AvoidancePolicy:
+    """An avoidance policy reset on a default-parameter plant and controller: for tools, benchmarks and tests."""
+    p = registry.build(PlantModel, plant)
+    c = registry.build(Controller, controller)
+    c.bind(p)
+    policy = registry.build(AvoidancePolicy, kind, params)
+    policy.reset(avoidance_context(registry, p, c, integrator, dt, compiled_rollout=compiled_rollout))
+    return policy

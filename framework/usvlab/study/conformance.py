@@ -1,0 +1,311 @@
+"""Conformance checks every component must pass (``usvlab check``).
+
+:func:`check_component` instantiates a registered component with its default parameters and
+runs its family's check (named in :mod:`usvlab.contract.families`): shapes of the batch interfaces,
+batch and single-row evaluation agreeing, finite outputs, declared modes; then that every
+parameter is documented, and that a short closed-loop run with the component swapped into a
+reference scenario is deterministic.  It returns the problems found (none means the component
+conforms).  :func:`plugin_problems` lists the plugins that could not be loaded at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..contract.components import (
+    AvoidancePolicy,
+    Component,
+    Controller,
+    GuidanceCommand,
+    GuidanceLaw,
+    Obstacles,
+    PlantModel,
+    TrafficContext,
+    TrafficModel,
+)
+from ..contract.defaults import DEFAULT_POLICIES
+from ..contract.families import ALL_FAMILIES, FAMILIES
+from ..sim.config import resolve_scenario
+from ..sim.registry import Registry
+
+REFERENCE_SCENARIO: dict[str, Any] = {
+    "name": "conformance",
+    "duration": 20.0,
+    "own_ship": {"position": [0.0, 0.0], "heading": 0.1, "speed": 3.0, "waypoints": [[0.0, 0.0], [150.0, 20.0], [300.0, 0.0]]},
+    "obstacles": [
+        {"name": "A", "position": [120.0, 10.0], "heading": 3.1, "speed": 2.0},
+        {"name": "B", "position": [60.0, 60.0], "heading": -1.8, "speed": 1.5},
+    ],
+}
+
+Problems = list[str]
+
+
+def _states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    eta = np.column_stack([rng.uniform(-100, 100, n), rng.uniform(-100, 100, n), rng.uniform(-np.pi, np.pi, n)])
+    nu = np.column_stack([rng.uniform(0, 6, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.2, 0.2, n)])
+    return eta, nu
+
+
+def _batch_agrees(fn: Callable[[slice], np.ndarray], n: int) -> bool:
+    full = fn(slice(0, n))
+    return all(np.allclose(fn(slice(i, i + 1))[0], full[i], rtol=1e-10, atol=1e-10) for i in range(n))
+
+
+def check_plant(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A plant: ``M`` symmetric positive definite, ``nu_dot``/``eta_dot`` of shape ``(n, 3)``, batch = rows."""
+    assert isinstance(obj, PlantModel)
+    problems: Problems = []
+    M = np.asarray(obj.mass_matrix())
+    if M.shape != (3, 3):
+        problems.append(f"mass_matrix() has shape {M.shape}, expected (3, 3)")
+    elif not np.allclose(M, M.T) or np.any(np.linalg.eigvalsh(0.5 * (M + M.T)) <= 0):
+        problems.append("mass_matrix() is not symmetric positive definite")
+    eta, nu = _states(rng, 8)
+    tau = rng.normal(0, 2000, (8, 3))
+    out = obj.nu_dot(eta, nu, tau)
+    if np.shape(out) != (8, 3) or not np.all(np.isfinite(out)):
+        problems.append(f"nu_dot returned shape {np.shape(out)} or non-finite values, expected finite (8, 3)")
+    elif not _batch_agrees(lambda s: obj.nu_dot(eta[s], nu[s], tau[s]), 8):
+        problems.append("nu_dot: batch and single-row evaluation disagree")
+    if np.shape(obj.eta_dot(eta, nu)) != (8, 3):
+        problems.append("eta_dot does not return (n, 3)")
+    return problems
+
+
+def check_traffic(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A traffic model: ``observe`` gives the vessels it was reset with, finite after ``advance``."""
+    assert isinstance(obj, TrafficModel)
+    from ..sim.vessel import Limits, vessel_factory
+
+    problems: Problems = []
+    states = resolve_scenario(REFERENCE_SCENARIO, registry=registry).obstacle_states()
+    obj.bind(TrafficContext(0.1, 8.0, vessel_factory(registry, "semi_implicit_euler", 0.1, Limits())))
+    obj.reset(states, rng)
+    o = obj.observe(0.0)
+    if not isinstance(o, Obstacles):
+        return [f"observe() returned {type(o).__name__}, expected usvlab.Obstacles"]
+    if o.names != ("A", "B") or o.position.shape != (2, 2) or o.velocity.shape != (2, 2) or o.length.shape != (2,):
+        problems.append("observe(0) shapes or names do not match the two obstacles given")
+    elif not np.allclose(o.position, [s.position for s in states]):
+        problems.append("observe(0) positions differ from the initial positions")
+    obj.advance(0.0, 0.1, np.array([0.0, 0.0, 0.1]), np.array([3.0, 0.0, 0.0]))
+    later = obj.observe(0.1)
+    if not (np.all(np.isfinite(later.position)) and np.all(np.isfinite(later.velocity))):
+        problems.append("observe(0.1) after advance() is not finite")
+    return problems
+
+
+def check_guidance(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A guidance law: ``guide`` fields of shape ``(n,)``, finite, batch = rows; typed properties."""
+    assert isinstance(obj, GuidanceLaw)
+    obj.reset(np.asarray(REFERENCE_SCENARIO["own_ship"]["waypoints"], dtype=float), 3.0)
+    eta, nu = _states(rng, 6)
+    obj.update(0.0, eta[0], nu[0], 0.1)
+    cmd = obj.guide(0.0, eta, nu)
+    if not isinstance(cmd, GuidanceCommand):
+        return [f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand"]
+    for field in ("speed", "heading", "yaw_rate", "cross_track_error"):
+        v = np.asarray(getattr(cmd, field))
+        if v.shape != (6,) or not np.all(np.isfinite(v)):
+            return [f"guide().{field} has shape {v.shape} or non-finite values, expected finite (6,)"]
+    problems: Problems = []
+
+    def rows(s: slice) -> np.ndarray:
+        c = obj.guide(0.0, eta[s], nu[s])
+        return np.column_stack([c.heading, c.speed])
+
+    if not _batch_agrees(rows, 6):
+        problems.append("guide: batch and single-row evaluation disagree")
+    if not isinstance(obj.finished, (bool, np.bool_)) or not isinstance(obj.active_leg, (int, np.integer)):
+        problems.append("finished must be a bool and active_leg an int")
+    return problems
+
+
+def check_controller(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A controller: ``control`` of shape ``(n, 3)``, finite, pure and vectorised."""
+    assert isinstance(obj, Controller)
+    obj.bind(registry.build(PlantModel, FAMILIES["plant"].default))
+    eta, nu = _states(rng, 6)
+    u, psi, r = rng.uniform(0, 6, 6), rng.uniform(-3, 3, 6), np.zeros(6)
+    tau = obj.control(eta, nu, u, psi, r)
+    if np.shape(tau) != (6, 3) or not np.all(np.isfinite(tau)):
+        return [f"control() returned shape {np.shape(tau)} or non-finite values, expected finite (6, 3)"]
+    if not _batch_agrees(lambda s: obj.control(eta[s], nu[s], u[s], psi[s], r[s]), 6):
+        return ["control: batch and single-row evaluation disagree (must be pure and vectorised)"]
+    return []
+
+
+def check_avoidance(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A policy: declared passive modes, the command passed through without obstacles, determinism."""
+    assert isinstance(obj, AvoidancePolicy)
+    from ..sim.vessel import bound_policy
+
+    cls = type(obj)
+    problems: Problems = []
+    passive = set(cls.passive_modes)
+    if not passive:
+        problems.append("passive_modes is empty: declare which modes mean 'following the path'")
+    elif not passive <= set(cls.modes):
+        problems.append(
+            f"passive_modes {sorted(passive)} are not all in modes {cls.modes}: declare which of its "
+            "modes mean 'following the path' (class attribute passive_modes)"
+        )
+    pol = bound_policy(registry, cls.kind)
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    cmd = GuidanceCommand(np.array([4.0]), np.array([0.2]), np.zeros(1), np.zeros(1))
+    d = pol.decide(0.0, eta, nu, Obstacles.empty(), cmd)
+    if d.mode not in cls.modes:
+        problems.append(f"mode {d.mode!r} not in {cls.modes}")
+    elif d.mode not in passive:
+        problems.append(f"with no obstacle the mode must be passive, got {d.mode!r}")
+    if (d.speed, d.heading) != (4.0, 0.2):
+        problems.append("with no obstacle the guidance's (u_d, psi_d) must pass through")
+    obs = Obstacles(("A",), np.array([[150.0, 0.0]]), np.array([[-3.0, 0.0]]), np.array([8.0]))
+    a = pol.decide(0.0, eta, nu, obs, cmd)
+    b = bound_policy(registry, cls.kind).decide(0.0, eta, nu, obs, cmd)
+    if not (np.isfinite(a.speed) and np.isfinite(a.heading)) or a.mode not in cls.modes:
+        problems.append("decision with a head-on obstacle is not finite or has an unknown mode")
+    if (a.speed, a.heading, a.mode) != (b.speed, b.heading, b.mode):
+        problems.append("two fresh instances decide differently on the same input")
+    return problems
+
+
+def check_component(registry: Registry, family: str, kind: str) -> Problems:
+    """Problems of component ``kind`` of ``family``; an empty list means it conforms."""
+    info = registry.info(family, kind)
+    problems: Problems = []
+    for fname, f in info.cls.Params.model_fields.items():
+        if not f.description:
+            problems.append(f"parameter {fname!r} has no description (units and meaning)")
+    try:
+        obj = info.cls()
+    except Exception as exc:
+        return problems + [f"cannot be built with its default parameters: {type(exc).__name__}: {exc}"]
+    name = ALL_FAMILIES[family].check
+    if not name:
+        return problems
+    check: Callable[[Component, np.random.Generator, Registry], Problems] = globals()[name]
+    try:
+        problems += check(obj, np.random.default_rng(0), registry)
+    except Exception as exc:
+        problems.append(f"interface call failed: {type(exc).__name__}: {exc}")
+    if family in ("plant", "controller"):
+        problems += check_compiled_rollouts(registry, family, kind)
+    if family in FAMILIES:
+        problems += _check_closed_loop(registry, family, kind)
+    return problems
+
+
+def check_compiled_rollouts(registry: Registry, family: str, kind: str) -> Problems:
+    """A compiled closed-loop rollout a plugin offers for this plant (or controller), with the default
+    controller (or plant), must agree with :class:`usvlab.contract.rollout.ReferenceRollout`, which goes through
+    the components' own methods: a compiled kernel that would ignore a subclass's override of
+    ``nu_dot``, ``eta_dot`` or ``control`` is caught here, for every integrator.
+    """
+    from ..contract.integrators import INTEGRATORS
+    from ..contract.rollout import ReferenceRollout
+
+    plant = registry.build(PlantModel, kind if family == "plant" else FAMILIES["plant"].default)
+    controller = registry.build(Controller, kind if family == "controller" else FAMILIES["controller"].default)
+    controller.bind(plant)
+    rng = np.random.default_rng(1)
+    eta0, nu0 = np.array([0.0, 0.0, 0.2]), np.array([3.0, 0.1, 0.0])
+    speeds, headings = rng.uniform(0.0, 6.0, 12), rng.uniform(-1.5, 1.5, 12)
+    problems: Problems = []
+    for name, integrator in INTEGRATORS.items():
+        fast = registry.closed_loop_rollout(plant, controller, name)
+        if fast is None:
+            continue
+
+        def integrate(eta: Any, nu: Any, tau: Any, dt: float, integrator: Any = integrator) -> Any:
+            return integrator(plant, eta, nu, tau, dt)
+
+        a = fast(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200)
+        b = ReferenceRollout(controller, integrate)(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200)
+        err = max(float(np.max(np.abs(np.asarray(x) - np.asarray(y)))) for x, y in ((a.t, b.t), (a.eta, b.eta), (a.nu, b.nu)))
+        if not err <= 1e-6:
+            problems.append(
+                f"the compiled rollout offered for plant {type(plant).__name__} with controller {type(controller).__name__} "
+                f"and integrator {name!r} ({type(fast).__name__}) disagrees with the reference rollout by {err:.3g}: "
+                "it ignores what these components compute (an overridden method?); offer it only for the exact classes"
+            )
+    return problems
+
+
+def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A metric: returns a mapping of declared columns with table-cell values, the same on the same run."""
+    from ..contract.extensions import Metric
+    from ..sim.engine import simulate
+    from .evaluation import run_record
+
+    assert isinstance(obj, Metric)
+    problems: Problems = []
+    if not obj.columns:
+        problems.append("declares no columns (Metric.columns)")
+    data = {**REFERENCE_SCENARIO, "components": {"avoidance": {"kind": DEFAULT_POLICIES[0]}}}
+    sc = resolve_scenario(data, source="conformance", registry=registry)
+    res = simulate(sc, registry)
+    values = obj.compute(run_record(sc, res.trajectory, res.wall_time, registry))
+    again = obj.compute(run_record(sc, res.trajectory, res.wall_time, registry))
+    if not isinstance(values, dict):
+        return problems + [f"compute() returned {type(values).__name__}, not a dict"]
+    extra = sorted(set(values) - set(obj.columns))
+    if extra:
+        problems.append(f"returns undeclared columns: {', '.join(extra)}")
+    for k, v in values.items():
+        if not isinstance(v, float | int | bool | str | dict | list | type(None)):
+            problems.append(f"column {k!r} has a value of type {type(v).__name__} (not a table cell)")
+    if values != again:
+        problems.append("two computations on the same run differ")
+    return problems
+
+
+def check_generator(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A generator: the same seed gives the same scenarios, names are unique, another seed differs."""
+    from ..contract.extensions import ScenarioGenerator
+    from .suite import generator_context
+
+    assert isinstance(obj, ScenarioGenerator)
+    problems: Problems = []
+    obj.bind(generator_context(registry))
+    a = obj.generate(4, 1, registry)
+    b = obj.generate(4, 1, registry)
+    c = obj.generate(4, 2, registry)
+    if len(a) != 4:
+        problems.append(f"generate(4, ...) returned {len(a)} scenarios")
+    if [s.model_dump() for s in a] != [s.model_dump() for s in b]:
+        problems.append("the same seed gave different scenarios")
+    if len({s.name for s in a}) != len(a):
+        problems.append("scenario names are not unique")
+    if [s.model_dump() for s in a] == [s.model_dump() for s in c]:
+        problems.append("another seed gave the same scenarios")
+    return problems
+
+
+def _check_closed_loop(registry: Registry, family: str, kind: str) -> Problems:
+    from ..sim.engine import simulate
+
+    data = {**REFERENCE_SCENARIO, "components": {family: {"kind": kind}}}
+    try:
+        sc = resolve_scenario(data, source=f"conformance scenario with {family} {kind!r}", registry=registry)
+        a = simulate(sc, registry).trajectory
+        b = simulate(sc, registry).trajectory
+    except Exception as exc:
+        return [f"closed-loop run failed: {type(exc).__name__}: {exc}"]
+    if not a.drop(columns="mode").equals(b.drop(columns="mode")) or not (a["mode"] == b["mode"]).all():
+        return ["two closed-loop runs of the same scenario differ (not deterministic)"]
+    return []
+
+
+def check_all(registry: Registry) -> dict[tuple[str, str], Problems]:
+    """:func:`check_component` for every registered component."""
+    return {(f, n): check_component(registry, f, n) for f in registry.components for n in registry.names(f)}
+
+
+def plugin_problems(registry: Registry) -> Problems:
+    """One line per plugin that could not be loaded (package and reason)."""
+    return [f"plugin {p.entry_point!r} from package {p.package!r} failed to load: {p.error}" for p in registry.failed]
