@@ -13,25 +13,34 @@ from typing import Any
 
 import pandas as pd
 
-from ..contract.defaults import DEFAULT_POLICIES
-from ..contract.errors import UsvlabError
-from ..contract.storage import atomic_write_json, folder_lock
+from ..contract.defaults import ABLATION_VARIANTS, DEFAULT_POLICIES
+from ..contract.errors import ConfigError, UsvlabError
+from ..contract.extensions import Executor
+from ..contract.storage import atomic_write_json, file_target, folder_lock
 from ..contract.trajectory import compute_metrics
 from ..sim.config import (
     Scenario,
     apply_overrides,
+    config_hash,
     dump_scenario,
     load_scenario,
     read_config_file,
     resolve_scenario,
     switch_component,
+    validation_problems,
 )
 from ..sim.engine import simulate
 from ..sim.registry import Registry, default_registry
 from ..sim.result import RunResult, json_safe
+from ..sim.templates import bundled_file, list_templates, template_path
 from ..study import pipeline as study
-from ..study.batch import Outcome, default_workers
+from ..study.batch import DEFAULT_RUN_TIMEOUT, Outcome, build_jobs, default_workers, metric_plugins
+from ..study.evaluation import evaluate_metrics, run_record
+from ..study.montecarlo import load_spec, run_batch
 from ..study.pipeline import StudyResult, parse_vary, previous_invocations, run_study
+from ..study.store import ResultStore
+from ..study.suite import expand, write_suite
+from ..study.variants import parse_variants
 
 #: The paper's scenarios in its order (Tables 3-4).
 PAPER_ORDER = ("head_on", "overtaking", "crossing", "multi_vessel")
@@ -105,7 +114,6 @@ def compose(
         If ``output`` exists and ``force`` is false, or is not a regular file (a folder, a
         device, a FIFO, a socket).
     """
-    from ..contract.storage import file_target
 
     final, exists = file_target(output)
     if exists and not force:
@@ -142,7 +150,6 @@ def compare(
 ) -> tuple[list[Outcome], pd.DataFrame]:
     """The same scenario with each policy or named variant (:func:`usvlab.study.variants.parse_variants`): each
     run's outputs, ``metrics.md``/``.csv`` and overlaid figures."""
-    from ..study.variants import parse_variants
 
     registry = _registry(registry)
     variants = parse_variants(policies, registry)
@@ -204,7 +211,6 @@ def paper(
     outcomes, summary
         Every run's outcome and the summary table.
     """
-    from ..sim.templates import template_path
 
     registry = _registry(registry)
     if reading not in (*READINGS, "both"):
@@ -231,7 +237,6 @@ def montecarlo(
     progress: Any = None,
 ) -> tuple[list[Outcome], pd.DataFrame, Path]:
     """Random encounters from a Monte-Carlo spec file; returns outcomes, the summary and the output folder."""
-    from ..study.montecarlo import load_spec, run_batch
 
     registry = _registry(registry)
     spec = load_spec(spec_path, overrides)
@@ -268,9 +273,6 @@ def ablation(
     ``out_dir/runs``), ``ablation.csv`` (one row per run) and ``ablation.md`` (one row per scenario
     set and variant); returns the summary.
     """
-    from ..contract.defaults import ABLATION_VARIANTS
-    from ..sim.templates import bundled_file, list_templates
-    from ..study.variants import parse_variants
 
     registry = _registry(registry)
     templates = list_templates()
@@ -330,13 +332,6 @@ def batch(
         ``0``: no limit).
     """
     from pydantic import ValidationError
-
-    from ..contract.errors import ConfigError
-    from ..contract.extensions import Executor
-    from ..sim.config import validation_problems
-    from ..study.batch import DEFAULT_RUN_TIMEOUT, build_jobs, metric_plugins
-    from ..study.suite import expand
-    from ..study.variants import parse_variants
 
     registry = _registry(registry)
     if resume and overwrite:
@@ -409,7 +404,6 @@ def generate(
         If ``count`` is out of range, ``out_dir`` holds other files (without ``overwrite``), or
         the generator returns a scenario whose name cannot be a file name or is used twice.
     """
-    from ..study.suite import write_suite
 
     registry = _registry(registry)
     return write_suite(
@@ -438,11 +432,6 @@ def recompute_metrics(
     """
     import json
     import math
-
-    from ..sim.config import config_hash
-    from ..study.batch import metric_plugins
-    from ..study.evaluation import evaluate_metrics, run_record
-    from ..study.store import ResultStore
 
     registry = _registry(registry)
     root = Path(store_dir)

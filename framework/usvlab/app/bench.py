@@ -36,8 +36,12 @@ import numpy as np
 
 from ..contract.components import AvoidancePolicy
 from ..contract.defaults import DEFAULT_POLICIES, SUITE_GENERATOR
+from ..sim.config import load_scenario
 from ..sim.registry import Registry, default_registry
+from ..sim.templates import template_path
 from ..sim.vessel import bound_policy
+from ..study.batch import default_workers
+from ..study.montecarlo import MonteCarloSpec, run_batch
 
 
 def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[float, Any]:
@@ -60,9 +64,6 @@ def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
     """Monte-Carlo batch throughput with ``pvo`` (runs per wall second), serial and on every core."""
     import tempfile
     from pathlib import Path
-
-    from ..study.batch import default_workers
-    from ..study.montecarlo import MonteCarloSpec, run_batch
 
     spec = MonteCarloSpec(name="bench", base="paper/head_on", runs=n_samples, seed=1, policies=[DEFAULT_POLICIES[0]])
     out: dict[str, float] = {}
@@ -109,8 +110,6 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None, large:
     for figures in registry.plugin_manager.hook.usvlab_benchmarks(registry=registry, quick=quick, policy=policy):
         out.update(figures or {})
 
-    from ..sim.config import load_scenario
-    from ..sim.templates import template_path
     from .api import run
 
     table4 = load_scenario(template_path("paper/multi_vessel"), registry=registry)
@@ -137,8 +136,6 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None, large:
     out["store_overhead_ms_per_run"] = max(r["store_overhead_ms_per_run"] for r in per_workers.values())
     out["batch_suite_scenarios"] = n_suite
     if large:
-        from ..study.batch import default_workers
-
         out["large_batch"] = suite_batch(large, DEFAULT_POLICIES, default_workers(), registry)
     import numba
 

@@ -14,9 +14,15 @@ from pydantic import ValidationError
 
 from ..contract.defaults import DEFAULT_POLICIES, SWEEP_POLICIES
 from ..contract.errors import ConfigError, OutputError, SimulationError, UsvlabError
-from ..contract.families import FAMILIES
-from ..sim.config import MAX_SEED
+from ..contract.families import ALL_FAMILIES, FAMILIES
+from ..contract.storage import atomic_write_json, folder_lock
+from ..sim.config import MAX_SEED, apply_overrides
+from ..sim.reference import component_table
+from ..sim.registry import default_registry
+from ..sim.templates import list_templates, template_path
 from ..study.batch import DEFAULT_RUN_TIMEOUT, Interrupted
+from ..study.conformance import check_component, plugin_problems
+from ..study.tables import markdown_table
 
 #: The ``--avoidance`` defaults (usvlab.contract.defaults), as the option spells them.
 DEFAULT_POLICY_LIST = ",".join(DEFAULT_POLICIES)
@@ -133,7 +139,6 @@ def run(
     kinds: Optional[dict[str, Optional[str]]] = None,
 ) -> None:
     """Run one scenario and write config.yaml, trajectory.parquet, metrics.json and figures."""
-    from ..contract.storage import folder_lock
     from . import api
 
     sc = api.load(scenario, set_ or [], kinds=kinds)
@@ -189,7 +194,6 @@ def compose(
     The file is written atomically and only over a regular file (an existing one with --force); a
     symbolic link is written through.
     """
-    from ..sim.templates import template_path
     from . import api
 
     if from_ is not None and template is not None:
@@ -203,7 +207,6 @@ def compose(
 @handle_errors
 def templates() -> None:
     """List the bundled scenario templates."""
-    from ..sim.templates import list_templates
 
     found = list_templates()
     width = max((len(n) for n in found), default=0)
@@ -228,7 +231,6 @@ def _finish(outcomes: Any, out: Path) -> None:
 
 
 def _print_outcomes(outcomes: Any, frame: Any, out: Path) -> None:
-    from ..study.tables import markdown_table
 
     typer.echo(markdown_table(frame))
     _finish(outcomes, out)
@@ -343,7 +345,6 @@ def bench(
     ] = 0,
 ) -> None:
     """Measure the hot paths and print the figures as JSON (see usvlab.app.bench)."""
-    from ..contract.storage import atomic_write_json
     from .bench import run_benchmarks
 
     figures = run_benchmarks(quick=quick, large=large)
@@ -359,8 +360,6 @@ def plugins(
     family: Annotated[Optional[str], typer.Option(help="only this family")] = None,
 ) -> None:
     """Every registered component by family: package, version and parameters."""
-    from ..sim.reference import component_table
-    from ..sim.registry import default_registry
 
     reg = default_registry()
     data = component_table(reg, [family] if family else None)
@@ -386,12 +385,9 @@ def check(
     ] = None,
 ) -> None:
     """Run the conformance checks on registered components; exit code 1 if any fails or a plugin failed to load."""
-    from ..sim.registry import default_registry
-    from ..study.conformance import check_component, plugin_problems
 
     reg = default_registry()
     items = []
-    from ..contract.families import ALL_FAMILIES
 
     for item in components or [f"{f}/{n}" for f in ALL_FAMILIES for n in reg.names(f)]:
         if "/" not in item:
@@ -472,7 +468,6 @@ class BatchProgress:
 
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:
     """``dotted=value`` items as a nested mapping (values are YAML scalars)."""
-    from ..sim.config import apply_overrides
 
     return apply_overrides({}, items or [], source="--set")
 
@@ -481,7 +476,6 @@ def _metric_choice(kinds: str | None, params: list[str] | None) -> Any:
     """``--metrics`` and ``--metric-param`` as the engine's metric choice."""
     if not params:
         return _policies(kinds) if kinds else None
-    from ..sim.registry import default_registry
 
     by_kind = _parse_sets(params)
     chosen = _policies(kinds) if kinds else default_registry().names("metric")
@@ -621,8 +615,6 @@ def _terminate(signum: int, frame: Any) -> None:
 
 def _generator_epilog() -> str:
     """The parameters of every registered generator, for ``usvlab generate --help``."""
-    from ..sim.reference import component_table
-    from ..sim.registry import default_registry
 
     lines = ["Generators and their parameters (--set NAME=VALUE):", ""]
     for c in component_table(default_registry(), ["generator"])["generator"]:

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from .cpa import cpa
 from .kinematics import relative_bearing, wrap_angle
 
 #: Below this speed (m/s) a target counts as not moving (it has no course to classify by).
@@ -131,7 +132,6 @@ def stand_on_may_act(
     Positions ``[north, east]`` (m) and NED velocities (m/s): ``p_a``, ``v_a`` of shape ``(2,)``,
     ``p_b``, ``v_b`` of shape ``(m, 2)``.
     """
-    from .cpa import cpa
 
     p_b = np.atleast_2d(np.asarray(p_b, dtype=float))
     t, d = cpa(np.asarray(p_a, dtype=float)[None, :], np.asarray(v_a, dtype=float)[None, :], p_b, np.atleast_2d(v_b))

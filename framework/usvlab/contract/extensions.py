@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 import pandas as pd
 
 from .components import Component
+from .errors import UsvlabError
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sim.config import Scenario
@@ -77,8 +78,6 @@ class RunRecord:
         """
         if "baseline" not in self._cache:
             if self.baseline_of is None:
-                from .errors import UsvlabError
-
                 raise UsvlabError("this run record has no baseline simulator (build it with run_record())")
             self._cache["baseline"] = self.baseline_of(self.scenario)
         frame: pd.DataFrame = self._cache["baseline"]

@@ -73,8 +73,9 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from .colregs import Encounter
-from .kinematics import wrap_angle
+from .colregs import Encounter, classify, role_of
+from .cpa import collision_risk, cpa
+from .kinematics import course_velocity, ned_velocity, wrap_angle
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sim.config import Scenario
@@ -178,9 +179,6 @@ class EncounterGeometry:
 
 def encounter_geometry(scenario: Scenario, df: pd.DataFrame, name: str) -> EncounterGeometry:
     """The :class:`EncounterGeometry` of obstacle ``name`` in the trajectory table ``df``."""
-    from .colregs import classify, role_of
-    from .cpa import collision_risk, cpa
-    from .kinematics import course_velocity, ned_velocity
 
     ev = scenario.evaluation
     eta = df[["x", "y", "psi"]].to_numpy()

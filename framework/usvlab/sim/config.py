@@ -43,6 +43,7 @@ from ..contract.components import VesselState
 from ..contract.errors import ConfigError, UnknownComponentError
 from ..contract.families import FAMILIES
 from ..contract.names import safe_name
+from ..contract.storage import atomic_write_text
 from .registry import Registry, default_registry
 
 Point = tuple[float, float]
@@ -912,7 +913,6 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = (), *, registry: 
 
 def dump_scenario(scenario: Scenario, path: str | Path) -> Path:
     """Write the resolved scenario as YAML, atomically."""
-    from ..contract.storage import atomic_write_text
 
     return atomic_write_text(Path(path), scenario.to_yaml())
 

@@ -31,10 +31,15 @@ from typing import TYPE_CHECKING, Any
 
 from ..contract.errors import ConfigError, UsvlabError
 from ..contract.extensions import Executor, Metric, TaskFailed
-from ..contract.families import ALL_FAMILIES
+from ..contract.families import ALL_FAMILIES, FAMILIES
 from ..contract.storage import atomic_write_text, child_path, replaced_folder
-from ..sim.config import Scenario, apply_overrides, config_hash, resolve_scenario, switch_component
+from ..contract.version import __version__
+from ..sim.config import Scenario, apply_overrides, config_hash, resolve_scenario, switch_component, validation_problems
+from ..sim.engine import simulate
 from ..sim.registry import Registry
+from ..sim.result import save_run
+from .evaluation import evaluate_metrics, run_record
+from .store import META_COLUMNS, run_key
 from .tables import one_line
 from .variants import Variant
 
@@ -90,7 +95,6 @@ class Job:
     @functools.cached_property
     def key(self) -> str:
         """The run's key in a result store: identity (scenario, variant, seed) and configuration."""
-        from .store import run_key
 
         return run_key(self.ident_row())
 
@@ -158,9 +162,6 @@ def metric_plugins(registry: Registry, choice: MetricChoice = None) -> list[Metr
         items = [(str(k), {}) for k in choice]
     from pydantic import ValidationError
 
-    from ..contract.errors import ConfigError
-    from ..sim.config import validation_problems
-
     out = []
     for k, p in items:
         cls = registry.get("metric", k)
@@ -186,7 +187,6 @@ _VERSIONS: dict[tuple[int, tuple[tuple[str, str], ...]], str] = {}
 
 def _versions(kinds: tuple[tuple[str, str], ...], registry: Registry) -> str:
     """JSON ``{package: version}`` of usvlab and the packages of the components ``kinds`` (cached)."""
-    from ..contract.version import __version__
 
     key = (id(registry), kinds)
     if key not in _VERSIONS:
@@ -203,10 +203,6 @@ def _versions(kinds: tuple[tuple[str, str], ...], registry: Registry) -> str:
 
 def run_task(task: Task) -> dict[str, Any]:
     """Run one job and compute its metrics; the run's row (never raises: a failure is a row)."""
-    from ..contract.families import FAMILIES
-    from ..sim.engine import simulate
-    from ..sim.result import save_run
-    from .evaluation import evaluate_metrics, run_record
 
     job, reg = task.job, task.registry
     row: dict[str, Any] = {**job.tags, **job.ident_row(), "state": "current", "status": "ok", "error": None}
@@ -248,8 +244,6 @@ def failed_row(job: Job, reason: str) -> dict[str, Any]:
 
 def _outcome(job: Job, row: dict[str, Any]) -> Outcome:
     if row.get("status") == "ok":
-        from .store import META_COLUMNS
-
         skip = {*META_COLUMNS, *job.tags} - {"wall_time"}
         return Outcome(job.name, job.avoidance, job.out_dir, {k: v for k, v in row.items() if k not in skip}, None, row)
     return Outcome(job.name, job.avoidance, job.out_dir, None, row.get("error") or "failed", row)

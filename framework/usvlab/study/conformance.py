@@ -27,9 +27,16 @@ from ..contract.components import (
     TrafficModel,
 )
 from ..contract.defaults import DEFAULT_POLICIES
+from ..contract.extensions import Metric, ScenarioGenerator
 from ..contract.families import ALL_FAMILIES, FAMILIES
+from ..contract.integrators import INTEGRATORS
+from ..contract.rollout import ReferenceRollout
 from ..sim.config import resolve_scenario
+from ..sim.engine import simulate
 from ..sim.registry import Registry
+from ..sim.vessel import Limits, bound_policy, vessel_factory
+from .evaluation import run_record
+from .suite import generator_context
 
 REFERENCE_SCENARIO: dict[str, Any] = {
     "name": "conformance",
@@ -79,7 +86,6 @@ def check_plant(obj: Component, rng: np.random.Generator, registry: Registry) ->
 def check_traffic(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A traffic model: ``observe`` gives the vessels it was reset with, finite after ``advance``."""
     assert isinstance(obj, TrafficModel)
-    from ..sim.vessel import Limits, vessel_factory
 
     problems: Problems = []
     states = resolve_scenario(REFERENCE_SCENARIO, registry=registry).obstacle_states()
@@ -142,7 +148,6 @@ def check_controller(obj: Component, rng: np.random.Generator, registry: Registr
 def check_avoidance(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A policy: declared passive modes, the command passed through without obstacles, determinism."""
     assert isinstance(obj, AvoidancePolicy)
-    from ..sim.vessel import bound_policy
 
     cls = type(obj)
     problems: Problems = []
@@ -206,8 +211,6 @@ def check_compiled_rollouts(registry: Registry, family: str, kind: str) -> Probl
     the components' own methods: a compiled kernel that would ignore a subclass's override of
     ``nu_dot``, ``eta_dot`` or ``control`` is caught here, for every integrator.
     """
-    from ..contract.integrators import INTEGRATORS
-    from ..contract.rollout import ReferenceRollout
 
     plant = registry.build(PlantModel, kind if family == "plant" else FAMILIES["plant"].default)
     controller = registry.build(Controller, kind if family == "controller" else FAMILIES["controller"].default)
@@ -238,9 +241,6 @@ def check_compiled_rollouts(registry: Registry, family: str, kind: str) -> Probl
 
 def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A metric: returns a mapping of declared columns with table-cell values, the same on the same run."""
-    from ..contract.extensions import Metric
-    from ..sim.engine import simulate
-    from .evaluation import run_record
 
     assert isinstance(obj, Metric)
     problems: Problems = []
@@ -266,8 +266,6 @@ def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -
 
 def check_generator(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
     """A generator: the same seed gives the same scenarios, names are unique, another seed differs."""
-    from ..contract.extensions import ScenarioGenerator
-    from .suite import generator_context
 
     assert isinstance(obj, ScenarioGenerator)
     problems: Problems = []
@@ -287,7 +285,6 @@ def check_generator(obj: Component, rng: np.random.Generator, registry: Registry
 
 
 def _check_closed_loop(registry: Registry, family: str, kind: str) -> Problems:
-    from ..sim.engine import simulate
 
     data = {**REFERENCE_SCENARIO, "components": {family: {"kind": kind}}}
     try:

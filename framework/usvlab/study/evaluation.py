@@ -13,7 +13,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..sim.config import Scenario
+from ..contract.errors import UsvlabError
+from ..contract.extensions import RunRecord
+from ..sim.config import Scenario, config_hash
+from ..sim.engine import simulate
 
 _BASELINES: dict[str, pd.DataFrame] = {}
 
@@ -28,8 +31,6 @@ def run_record(scenario: Scenario, trajectory: pd.DataFrame, wall_time: float, r
     """The :class:`usvlab.contract.extensions.RunRecord` of a run, able to simulate its baseline with ``registry``."""
     import functools
 
-    from ..contract.extensions import RunRecord
-
     return RunRecord(scenario, trajectory, wall_time, registry, functools.partial(_baseline_with, registry))
 
 
@@ -39,8 +40,6 @@ def _baseline_with(registry: Any, scenario: Scenario) -> pd.DataFrame:
 
 def baseline_trajectory(scenario: Scenario, registry: Any) -> pd.DataFrame:
     """The trajectory of :func:`baseline_scenario`, simulated once per process and configuration."""
-    from ..sim.config import config_hash
-    from ..sim.engine import simulate
 
     base = baseline_scenario(scenario, registry)
     key = config_hash(base, exclude={"name", "description"})
@@ -59,7 +58,6 @@ def evaluate_metrics(record: Any, metrics: Any) -> dict[str, Any]:
     UsvlabError
         Naming the metric, if one raises or returns a value it did not declare.
     """
-    from ..contract.errors import UsvlabError
 
     out: dict[str, Any] = {}
     for m in metrics:
@@ -98,8 +96,6 @@ def checked_value(metric: str, column: str, value: Any, declared: str) -> Any:
         or the declared type is not one of ``float``, ``int``, ``bool``, ``text``, ``json``.
     """
     import math
-
-    from ..contract.errors import UsvlabError
 
     if declared not in _COLUMN_TYPES:
         raise UsvlabError(f"metric {metric!r} declares column {column!r} as {declared!r}; use one of {', '.join(_COLUMN_TYPES)}")

@@ -28,10 +28,17 @@ from ..contract.errors import ConfigError
 from ..contract.kinematics import course_velocity
 from ..contract.names import safe_name
 from ..contract.storage import atomic_path, atomic_write_text
-from ..sim.config import MAX_SEED, Scenario, apply_overrides, read_config_file
+from ..contract.trajectory import Metrics
+from ..sim.config import MAX_SEED, Scenario, apply_overrides, read_config_file, validation_problems
 from ..sim.registry import Registry
+from ..sim.templates import list_templates
 from .batch import INTERRUPTED, Interrupted, Outcome, build_jobs
+from .pipeline import run_study
+from .stats import paired_difference, rate
+from .store import cell
+from .suite import generated
 from .tables import one_line
+from .variants import parse_variants
 
 
 class MonteCarloSpec(BaseModel):
@@ -59,8 +66,6 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> MonteCarloSpec
     """Read and validate a Monte-Carlo spec file."""
     from pydantic import ValidationError
 
-    from ..sim.config import validation_problems
-
     data = apply_overrides(read_config_file(path), overrides)
     try:
         return MonteCarloSpec.model_validate(data)
@@ -70,7 +75,6 @@ def load_spec(path: str | Path, overrides: Sequence[str] = ()) -> MonteCarloSpec
 
 def base_path(spec: MonteCarloSpec, relative_to: Path | None = None) -> str:
     """The template or file the samples start from (a file relative to ``relative_to``), as the generator takes it."""
-    from ..sim.templates import list_templates
 
     if spec.base in list_templates():
         return spec.base
@@ -88,7 +92,6 @@ def samples(spec: MonteCarloSpec, registry: Registry, relative_to: Path | None =
     ConfigError
         Naming the spec file and the field, if the obstacle distribution or the base is invalid.
     """
-    from .suite import generated
 
     params = {"name": spec.name, "base": base_path(spec, relative_to), "overrides": spec.overrides, "obstacles": spec.obstacles}
     try:
@@ -111,8 +114,6 @@ def run_batch(
     """Run every sample with every policy through the study pipeline (each run kept under
     ``runs/<sample>/<policy>``, the result store in ``out_dir``); write ``runs.csv``,
     ``summary.csv``, ``summary.md`` and a figure."""
-    from .pipeline import run_study
-    from .variants import parse_variants
 
     out_dir = Path(out_dir)
     drawn = samples(spec, registry, relative_to, source)
@@ -159,8 +160,6 @@ def _write_batch(
         if o.metrics is None:
             row["status"] = "failed: " + one_line(o.error or "")
         else:
-            from .store import cell
-
             row["status"] = "ok"
             m = dict(o.metrics)
             for key in ("min_distance_by_obstacle", "scenario", "avoidance"):
@@ -168,7 +167,6 @@ def _write_batch(
             row.update({k: cell(v) for k, v in m.items()})
         rows.append(row)
     frame = pd.DataFrame(rows, columns=["sample", "avoidance", "encounter", "status"] if not rows else None)
-    from ..contract.trajectory import Metrics
 
     for col in Metrics.model_fields:  # every metric column exists, even when every run failed
         if col not in frame.columns and col not in ("scenario", "avoidance", "min_distance_by_obstacle"):
@@ -189,7 +187,6 @@ def _write_batch(
 def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: int = 0) -> pd.DataFrame:
     """Per policy: rates with 95 % Wilson intervals, distance statistics, and a paired bootstrap interval
     of the mean difference in minimum distance against the first policy (:mod:`usvlab.study.stats`)."""
-    from .stats import paired_difference, rate
 
     ok = frame[frame["status"] == "ok"]
     ref = policies[0]

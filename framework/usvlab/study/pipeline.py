@@ -42,6 +42,7 @@ from ..contract.errors import UsvlabError
 from ..contract.extensions import Executor
 from ..contract.names import MAX_NAME_LENGTH, folder_label
 from ..contract.storage import atomic_path, atomic_write_json, atomic_write_text, child_path
+from ..contract.version import __version__
 from ..sim.config import Scenario, apply_overrides, load_yaml, resolve_scenario
 from ..sim.registry import Registry
 from .batch import INTERRUPTED, Interrupted, Job, MetricChoice, Outcome, build_jobs, execute, lazy_job, metric_plugins, variant
@@ -124,7 +125,6 @@ def run_study(
     StoreError
         A label that changed meaning, or a store that cannot be read.
     """
-    from ..contract.version import __version__
 
     out = Path(out_dir)
     if executor is None:

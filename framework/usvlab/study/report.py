@@ -35,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from ..contract.storage import atomic_write_text
+from ..contract.trajectory import obstacle_column
 from .stats import mcnemar, paired_difference, rate
 from .store import StoreError, current_results, load_results
 
@@ -245,8 +246,6 @@ def initial_conditions_figure(results: pd.DataFrame, d_min: float | None) -> Any
 def worst_runs_figure(results: pd.DataFrame, root: Path, n: int) -> tuple[Any, list[str]] | None:
     """Trajectories of the ``n`` kept runs with the smallest minimum distance (``None`` without kept runs)."""
     from matplotlib.figure import Figure
-
-    from ..contract.trajectory import obstacle_column
 
     ok = results[(results["status"] == "ok") & results["min_distance"].notna()] if "min_distance" in results else results[:0]
     cands = []

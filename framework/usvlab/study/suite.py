@@ -35,8 +35,9 @@ from ..contract.errors import ConfigError, UsvlabError
 from ..contract.extensions import GeneratorContext, ScenarioGenerator
 from ..contract.names import safe_name
 from ..contract.storage import check_name, child_path, replaced_folder, write_new_file
-from ..sim.config import MAX_SEED, Scenario, load_scenario, read_config_file
+from ..sim.config import MAX_SEED, Scenario, load_scenario, read_config_file, validation_problems
 from ..sim.registry import Registry
+from ..sim.templates import list_templates
 
 SCENARIO_SUFFIXES = (".yaml", ".yml", ".toml")
 #: Most scenarios one generator invocation may draw (``usvlab generate --count``, a manifest's ``count``).
@@ -88,7 +89,6 @@ def is_manifest(data: Any) -> bool:
 
 def load_manifest(path: str | Path) -> SuiteManifest:
     """Read and validate a suite manifest."""
-    from ..sim.config import validation_problems
 
     data = read_config_file(path)
     try:
@@ -112,7 +112,6 @@ def check_count(count: int) -> int:
 
 def generator_context(registry: Registry) -> GeneratorContext:
     """The context generators are bound to: base scenarios loaded from templates or files with ``registry``."""
-    from ..sim.templates import list_templates
 
     def load(source: str, overrides: Sequence[str] = ()) -> Scenario:
         return load_scenario(list_templates().get(source, source), list(overrides), registry=registry)
@@ -142,7 +141,6 @@ def generated(kind: str, count: int, seed: int, params: dict[str, Any], registry
     ConfigError
         If the parameters are invalid.
     """
-    from ..sim.config import validation_problems
 
     check_count(count)
     cls = registry.get("generator", kind)

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 
 from ..contract.storage import atomic_path, atomic_write_text
+from .store import cell
 
 if TYPE_CHECKING:  # pragma: no cover
     from .batch import Outcome
@@ -45,7 +46,6 @@ TABLE_COLUMNS = [
 def metrics_frame(outcomes: Sequence[Outcome]) -> pd.DataFrame:
     """One row per run with every metric (per-obstacle distances as ``min_distance.<name>``, other
     mappings as JSON text)."""
-    from .store import cell
 
     rows = []
     for o in outcomes:
