@@ -15,7 +15,7 @@ import pytest
 import usvlab
 from usvlab import SimulationError, VesselState
 from usvlab.sim.config import apply_overrides, read_config_file, resolve_scenario
-from usvlab.sim.vessel import Limits, avoidance_context, vessel_factory
+from usvlab.sim.vessel import RunSettings, avoidance_context, vessel_factory
 
 HEAD_ON = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "head_on.yaml"
 
@@ -99,7 +99,7 @@ def test_policies_read_d_min_from_their_context(shared_registry):
     plant = shared_registry.make("plant", "fossen3dof")
     ctl = shared_registry.make("controller", "pd")
     ctl.bind(plant)
-    ctx = avoidance_context(shared_registry, plant, ctl, d_min=30.0)
+    ctx = avoidance_context(shared_registry, plant, ctl, RunSettings(d_min=30.0))
     pvo = shared_registry.make("avoidance", "pvo")
     pvo.reset(ctx)
     assert pvo.d_min == 30.0 and pvo.radius == 8.0 + (30.0 - 8.0 + 2.0)  # r_A + r_B, eq. (6) with the 2 m margin
@@ -115,7 +115,7 @@ def test_policies_read_d_min_from_their_context(shared_registry):
 
 
 def test_traffic_vessels_take_the_scenario_d_min(shared_registry):
-    make_vessel = vessel_factory(shared_registry, "semi_implicit_euler", 0.1, Limits(100.0, 10.0), d_min=30.0)
+    make_vessel = vessel_factory(shared_registry, RunSettings(d_min=30.0))
     state = VesselState("OV", np.array([100.0, 0.0]), np.pi, 3.0, 8.0)
     route = np.array([[100.0, 0.0], [-300.0, 0.0]])
     kinds = {"plant": "fossen3dof", "guidance": "los", "avoidance": "pvo", "controller": "pd"}

@@ -11,14 +11,14 @@ from usvlab import GuidanceCommand, Obstacles
 from usvlab.contract.integrators import semi_implicit_euler
 from usvlab.contract.kinematics import course_velocity, wrap_angle
 from usvlab.contract.rollout import ReferenceRollout
-from usvlab.sim.vessel import bound_policy
+from usvlab.sim.vessel import RunSettings, bound_policy
 from usvlab_avoidance.sbg_srf import radial_compensation
 from usvlab_avoidance.velocity_obstacle import in_total_velocity_obstacle
 
 
 def make(registry, name, **params):
     # use_compiled=False: the numpy reference everywhere, the rollout included
-    return bound_policy(registry, name, params, compiled_rollout=params.get("use_compiled", True))
+    return bound_policy(registry, name, params, settings=RunSettings(compiled_rollout=params.get("use_compiled", True)))
 
 
 def command(u, psi):

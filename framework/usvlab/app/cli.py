@@ -1,4 +1,8 @@
-"""The ``usvlab`` command line (typer): every command is a thin shell over :mod:`usvlab.app.api`."""
+"""The ``usvlab`` command line (typer): every command is a thin shell over :mod:`usvlab.app.api`.
+
+The commands import the API (the whole study ring, pandas, pyarrow) when they run, not when the
+command line is built, so ``usvlab --help`` and the plugin listings start at once.
+"""
 
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ from ..contract.kinematics import wrap_angle
 from ..contract.trajectory import obstacle_column
 from .config import Scenario
 from .registry import Registry
-from .vessel import TRAFFIC_INPUTS, ClosedLoopVessel, Limits, build_vessel, call, vessel_factory
+from .vessel import TRAFFIC_INPUTS, ClosedLoopVessel, RunSettings, build_vessel, call, vessel_factory
 
 OWN_COLUMNS = ("x", "y", "psi", "u", "v", "r")
 OBSTACLE_FIELDS = ("x", "y", "course", "speed", "distance")
@@ -124,10 +124,15 @@ class SimulationOutput:
     traffic: TrafficModel
 
 
+def run_settings(scenario: Scenario) -> RunSettings:
+    """The settings every vessel of a run of ``scenario`` shares: ``dt``, integrator, limits, rollout, ``d_min``."""
+    e = scenario.engine
+    return RunSettings(scenario.dt, e.integrator, e.max_speed, e.max_yaw_rate, e.compiled_rollout, scenario.d_min)
+
+
 def own_vessel(scenario: Scenario, registry: Registry, rng: np.random.Generator) -> ClosedLoopVessel:
     """The own ship of ``scenario`` as a closed-loop vessel."""
     own = scenario.own_ship
-    e = scenario.engine
     state = VesselState("own", np.array(own.position, dtype=float), float(own.heading), float(own.speed), float(own.length))
     choices = {f: scenario.component(f).model_dump() for f in VESSEL_FAMILIES}
     return build_vessel(
@@ -136,28 +141,16 @@ def own_vessel(scenario: Scenario, registry: Registry, rng: np.random.Generator)
         route=np.asarray(own.waypoints, dtype=float),
         speed=float(own.cruise_speed or own.speed),
         components=choices,
-        integrator=e.integrator,
-        dt=scenario.dt,
-        limits=Limits(e.max_speed, e.max_yaw_rate),
+        settings=run_settings(scenario),
         seed=rng,
-        compiled_rollout=e.compiled_rollout,
-        d_min=scenario.d_min,
     )
 
 
 def traffic_model(scenario: Scenario, registry: Registry, rng: np.random.Generator) -> TrafficModel:
     """The scenario's traffic model, bound (with a factory of vessels sharing the engine's settings) and reset."""
-    e = scenario.engine
     spec = scenario.component("traffic")
     traffic = registry.build(TrafficModel, spec.kind, spec.params)
-    make_vessel = vessel_factory(
-        registry,
-        e.integrator,
-        scenario.dt,
-        Limits(e.max_speed, e.max_yaw_rate),
-        compiled_rollout=e.compiled_rollout,
-        d_min=scenario.d_min,
-    )
+    make_vessel = vessel_factory(registry, run_settings(scenario))
     call("traffic", 0.0, traffic.bind, TrafficContext(scenario.dt, scenario.own_ship.length, make_vessel))
     call("traffic", 0.0, traffic.reset, scenario.obstacle_states(), rng)
     return traffic

@@ -52,11 +52,29 @@ T = TypeVar("T")
 
 
 @dataclass(frozen=True)
-class Limits:
-    """Divergence limits of a vessel's state: ``|u|, |v| <= max_speed`` (m/s), ``|r| <= max_yaw_rate`` (rad/s)."""
+class RunSettings:
+    """The settings every vessel of one run shares, in one record (:func:`usvlab.sim.engine.run_settings`).
 
+    Attributes
+    ----------
+    dt
+        Sampling period ``T`` (s): the scenario's ``dt``, the one source of it.
+    integrator
+        Name of the integrator (:data:`usvlab.contract.integrators.INTEGRATORS`).
+    max_speed, max_yaw_rate
+        Divergence limits: ``|u|, |v| <= max_speed`` (m/s), ``|r| <= max_yaw_rate`` (rad/s).
+    compiled_rollout
+        Hand policies a plugin's compiled closed-loop rollout when one is offered.
+    d_min
+        The scenario's safe distance (m), :attr:`usvlab.AvoidanceContext.d_min`.
+    """
+
+    dt: float = 0.1
+    integrator: str = "semi_implicit_euler"
     max_speed: float = 100.0
     max_yaw_rate: float = 10.0
+    compiled_rollout: bool = True
+    d_min: float = 20.0
 
 
 #: What a component of each family is called in messages.
@@ -196,13 +214,9 @@ def avoidance_context(
     registry: Registry,
     plant: PlantModel,
     controller: Controller,
-    integrator: str = "semi_implicit_euler",
-    dt: float = 0.1,
+    settings: RunSettings = RunSettings(),
     own_length: float = 8.0,
     rng: np.random.Generator | None = None,
-    *,
-    compiled_rollout: bool = True,
-    d_min: float = 20.0,
 ) -> AvoidanceContext:
     """The context a policy is reset with.
 
@@ -210,30 +224,25 @@ def avoidance_context(
     ----------
     registry
         Asked for a compiled rollout of this plant, controller and integrator (hook
-        ``usvlab_closed_loop_rollout``) when ``compiled_rollout`` is set.
+        ``usvlab_closed_loop_rollout``) when ``settings.compiled_rollout`` is set.
     plant, controller
         The vessel's plant and its bound controller.
-    integrator
-        Name of the run's integrator (:data:`usvlab.contract.integrators.INTEGRATORS`).
-    dt
-        Sampling period (s).
+    settings
+        The run's settings (integrator, ``dt``, ``d_min``, compiled rollout).
     own_length
         Hull length (m).
     rng
         Generator handed to the policy (default: seeded with 0).
-    compiled_rollout
-        Use a plugin's compiled rollout when one is offered; otherwise the reference.
-    d_min
-        The scenario's safe distance (m), :attr:`AvoidanceContext.d_min`.
     """
-    integrate_fn = INTEGRATORS[integrator]
+    integrate_fn = INTEGRATORS[settings.integrator]
 
     def integrate(eta: Array, nu: Array, tau: Array, dt: float) -> tuple[Array, Array]:
         return integrate_fn(plant, eta, nu, tau, dt)
 
-    fast = registry.closed_loop_rollout(plant, controller, integrator) if compiled_rollout else None
+    fast = registry.closed_loop_rollout(plant, controller, settings.integrator) if settings.compiled_rollout else None
     rollout: ClosedLoopRollout = fast if fast is not None else ReferenceRollout(controller, integrate)
-    return AvoidanceContext(plant, controller, integrate, rollout, dt, own_length, rng or np.random.default_rng(0), d_min)
+    rng = rng or np.random.default_rng(0)
+    return AvoidanceContext(plant, controller, integrate, rollout, settings.dt, own_length, rng, settings.d_min)
 
 
 class ClosedLoopVessel:
@@ -252,8 +261,8 @@ class ClosedLoopVessel:
         Route ``(k, 2)`` (m) and path-following speed (m/s) for the guidance law.
     state
         Initial pose and surge speed.
-    limits
-        Divergence limits.
+    settings
+        The run's settings (its divergence limits are checked here).
     component_prefix
         Prefix of the component names in error messages (``"traffic OV1 "`` for an obstacle).
     """
@@ -270,16 +279,16 @@ class ClosedLoopVessel:
         route: Array,
         speed: float,
         state: VesselState,
-        limits: Limits,
+        settings: RunSettings,
         component_prefix: str = "",
     ) -> None:
         self.name = name
         self.plant, self.guidance, self.avoidance, self.controller = plant, guidance, avoidance, controller
         self.integrate = context.integrate
         self.dt = context.dt
-        self._limits = (float(limits.max_speed), float(limits.max_speed), float(limits.max_yaw_rate))
+        self._limits = (float(settings.max_speed), float(settings.max_speed), float(settings.max_yaw_rate))
         self._limit_text = (
-            f"|u|,|v| <= {limits.max_speed} m/s, |r| <= {limits.max_yaw_rate} rad/s (engine.max_speed, engine.max_yaw_rate)"
+            f"|u|,|v| <= {settings.max_speed} m/s, |r| <= {settings.max_yaw_rate} rad/s (engine.max_speed, engine.max_yaw_rate)"
         )
         p = component_prefix
         self._names = {f: f"{p}{f}" for f in ("plant", "guidance", "avoidance", "controller")}
@@ -419,18 +428,13 @@ def build_vessel(
     route: Array,
     speed: float,
     components: Mapping[str, ComponentChoice],
-    integrator: str,
-    dt: float,
-    limits: Limits,
+    settings: RunSettings,
     seed: int | np.random.Generator,
-    compiled_rollout: bool = True,
     component_prefix: str = "",
-    d_min: float = 20.0,
 ) -> ClosedLoopVessel:
     """Build a :class:`ClosedLoopVessel` from component choices ``{family: {kind, params}}``.
 
-    ``components`` must hold ``plant``, ``guidance``, ``avoidance`` and ``controller``; ``d_min`` is the
-    scenario's safe distance (m) handed to the policy in its context.
+    ``components`` must hold ``plant``, ``guidance``, ``avoidance`` and ``controller``.
     """
 
     def choice(family: str) -> tuple[str, Mapping[str, Any]]:
@@ -443,9 +447,7 @@ def build_vessel(
     avoidance = registry.build(AvoidancePolicy, *choice("avoidance"))
     controller.bind(plant)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    context = avoidance_context(
-        registry, plant, controller, integrator, dt, state.length, rng, compiled_rollout=compiled_rollout, d_min=d_min
-    )
+    context = avoidance_context(registry, plant, controller, settings, state.length, rng)
     return ClosedLoopVessel(
         state.name,
         plant=plant,
@@ -456,17 +458,14 @@ def build_vessel(
         route=route,
         speed=speed,
         state=state,
-        limits=limits,
+        settings=settings,
         component_prefix=component_prefix,
     )
 
 
-def vessel_factory(
-    registry: Registry, integrator: str, dt: float, limits: Limits, *, compiled_rollout: bool = True, d_min: float = 20.0
-) -> VesselFactory:
+def vessel_factory(registry: Registry, settings: RunSettings) -> VesselFactory:
     """The :class:`usvlab.VesselFactory` a traffic model's context carries: vessels built with the run's
-    integrator, sampling period, limits and safe distance ``d_min`` (m), their errors named
-    ``traffic <name> <family>``."""
+    settings, their errors named ``traffic <name> <family>``."""
 
     def make_vessel(
         state: VesselState, route: Array, speed: float, components: Mapping[str, ComponentChoice], seed: int
@@ -477,13 +476,9 @@ def vessel_factory(
             route=route,
             speed=speed,
             components=components,
-            integrator=integrator,
-            dt=dt,
-            limits=limits,
+            settings=settings,
             seed=seed,
-            compiled_rollout=compiled_rollout,
             component_prefix=f"traffic {state.name} ",
-            d_min=d_min,
         )
 
     return make_vessel
@@ -496,14 +491,12 @@ def bound_policy(
     *,
     plant: str = "fossen3dof",
     controller: str = "pd",
-    integrator: str = "semi_implicit_euler",
-    dt: float = 0.1,
-    compiled_rollout: bool = True,
+    settings: RunSettings = RunSettings(),
 ) -> AvoidancePolicy:
     """An avoidance policy reset on a default-parameter plant and controller: for tools, benchmarks and tests."""
     p = registry.build(PlantModel, plant)
     c = registry.build(Controller, controller)
     c.bind(p)
     policy = registry.build(AvoidancePolicy, kind, params)
-    policy.reset(avoidance_context(registry, p, c, integrator, dt, compiled_rollout=compiled_rollout))
+    policy.reset(avoidance_context(registry, p, c, settings))
     return policy

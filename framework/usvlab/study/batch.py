@@ -182,23 +182,16 @@ class Task:
     figures: bool
 
 
-_VERSIONS: dict[tuple[int, tuple[tuple[str, str], ...]], str] = {}
-
-
 def _versions(kinds: tuple[tuple[str, str], ...], registry: Registry) -> str:
-    """JSON ``{package: version}`` of usvlab and the packages of the components ``kinds`` (cached)."""
-
-    key = (id(registry), kinds)
-    if key not in _VERSIONS:
-        out = {"usvlab": __version__}
-        for family, kind in kinds:
-            try:
-                info = registry.info(family, kind)
-            except UsvlabError:
-                continue
-            out[info.package] = info.version
-        _VERSIONS[key] = json.dumps(out, sort_keys=True)
-    return _VERSIONS[key]
+    """JSON ``{package: version}`` of usvlab and the packages of the components ``kinds`` (a few lookups a run)."""
+    out = {"usvlab": __version__}
+    for family, kind in kinds:
+        try:
+            info = registry.info(family, kind)
+        except UsvlabError:
+            continue
+        out[info.package] = info.version
+    return json.dumps(out, sort_keys=True)
 
 
 def run_task(task: Task) -> dict[str, Any]:

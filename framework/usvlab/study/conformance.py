@@ -34,7 +34,7 @@ from ..contract.rollout import ReferenceRollout
 from ..sim.config import resolve_scenario
 from ..sim.engine import simulate
 from ..sim.registry import Registry
-from ..sim.vessel import Limits, bound_policy, vessel_factory
+from ..sim.vessel import RunSettings, bound_policy, vessel_factory
 from .evaluation import run_record
 from .suite import generator_context
 
@@ -89,7 +89,7 @@ def check_traffic(obj: Component, rng: np.random.Generator, registry: Registry) 
 
     problems: Problems = []
     states = resolve_scenario(REFERENCE_SCENARIO, registry=registry).obstacle_states()
-    obj.bind(TrafficContext(0.1, 8.0, vessel_factory(registry, "semi_implicit_euler", 0.1, Limits())))
+    obj.bind(TrafficContext(0.1, 8.0, vessel_factory(registry, RunSettings())))
     obj.reset(states, rng)
     o = obj.observe(0.0)
     if not isinstance(o, Obstacles):
