@@ -15,7 +15,7 @@ import pytest
 import usvlab
 from usvlab import SimulationError, VesselState
 from usvlab.sim.config import apply_overrides, read_config_file, resolve_scenario
-from usvlab.sim.vessel import RunSettings, avoidance_context, vessel_factory
+from usvlab.sim.vessel import RunSettings, avoidance_context, start_episode, vessel_factory
 
 HEAD_ON = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "head_on.yaml"
 
@@ -101,16 +101,16 @@ def test_policies_read_d_min_from_their_context(shared_registry):
     ctl.bind(plant)
     ctx = avoidance_context(shared_registry, plant, ctl, RunSettings(d_min=30.0))
     pvo = shared_registry.make("avoidance", "pvo")
-    pvo.reset(ctx)
+    start_episode(pvo, ctx)
     assert pvo.d_min == 30.0 and pvo.radius == 8.0 + (30.0 - 8.0 + 2.0)  # r_A + r_B, eq. (6) with the 2 m margin
     given = shared_registry.make("avoidance", "pvo", {"d_min": 15.0})
-    given.reset(ctx)
+    start_episode(given, ctx)
     assert given.d_min == 15.0 and given.radius == 17.0
     srf = shared_registry.make("avoidance", "sbg_srf")
-    srf.reset(ctx)
+    start_episode(srf, ctx)
     assert (srf.safe_radius, srf.switching_radius) == (30.0, 60.0)  # r0 = d_min, r_m = 2 r0
     srf = shared_registry.make("avoidance", "sbg_srf", {"safe_radius": 25.0, "switching_radius": 45.0})
-    srf.reset(ctx)
+    start_episode(srf, ctx)
     assert (srf.safe_radius, srf.switching_radius) == (25.0, 45.0)
 
 
@@ -130,3 +130,35 @@ def test_eq6_is_checked_against_the_scenario_d_min():
     assert ok.metrics.d_min == 20.0
     with pytest.raises(SimulationError, match=r"eq\. \(6\).*d_min = 30"):
         usvlab.run(HEAD_ON, ["d_min=30", "components.avoidance.params.obstacle_domain_radius=12"])
+
+
+def test_a_policy_is_bound_once_and_reset_per_episode_and_the_old_verb_still_works(shared_registry):
+    import warnings
+
+    from usvlab import AvoidancePolicy
+
+    plant = shared_registry.make("plant", "fossen3dof")
+    ctl = shared_registry.make("controller", "pd")
+    ctl.bind(plant)
+    ctx = avoidance_context(shared_registry, plant, ctl, RunSettings(d_min=25.0))
+    pvo = shared_registry.make("avoidance", "pvo")
+    start_episode(pvo, ctx)
+    first = pvo.tvo
+    start_episode(pvo, ctx)  # a second episode: fresh collaborators from the same context
+    assert pvo.context is ctx and pvo.tvo is not first and pvo.d_min == 25.0
+
+    class OldStyle(AvoidancePolicy):
+        kind = "old_style"
+
+        def reset(self, context):  # the verb before bind() existed
+            self.seen = context
+
+        def decide(self, t, eta, nu, obstacles, command):
+            return self.passes_through(command)
+
+    old = OldStyle()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        start_episode(old, ctx)
+    assert old.seen is ctx and old.context is ctx
+    assert any(issubclass(w.category, DeprecationWarning) and "bind(context)" in str(w.message) for w in caught)

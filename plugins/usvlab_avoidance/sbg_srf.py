@@ -46,7 +46,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from usvlab import Array, AvoidanceContext, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
+from usvlab import Array, AvoidanceDecision, AvoidancePolicy, ComponentParams, GuidanceCommand, Obstacles
 from usvlab.contract.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
 from usvlab.contract.kinematics import ned_velocity, wrap_angle
 
@@ -121,7 +121,7 @@ class SBGSRF(AvoidancePolicy):
 
     params: SBGSRF.Params
 
-    def reset(self, context: AvoidanceContext) -> None:
+    def reset(self) -> None:
         """No set task active; the direction is chosen at the first switch.  The safe radius ``r0`` is the
         parameters' or else the context's ``d_min`` (the scenario's), the switching radius ``r_m`` the
         parameters' or else ``2 r0``.
@@ -131,7 +131,8 @@ class SBGSRF(AvoidancePolicy):
         ValueError
             If ``r_m < r0``.
         """
-        super().reset(context)
+        super().reset()
+        context = self.context
         self.safe_radius, self.switching_radius = self.params.radii(context.d_min)
         self.target: str | None = None
         self.lam = -1.0

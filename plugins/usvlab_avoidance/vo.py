@@ -98,7 +98,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from usvlab import Array, AvoidanceContext, AvoidanceDecision, AvoidancePolicy, GuidanceCommand, Obstacles
+from usvlab import Array, AvoidanceDecision, AvoidancePolicy, GuidanceCommand, Obstacles
 from usvlab.contract.colregs import Encounter
 from usvlab.contract.kinematics import ned_velocity
 
@@ -131,7 +131,7 @@ class VelocitySearchPolicy(AvoidancePolicy):
     Params = SearchParams
     params: SearchParams
 
-    def reset(self, context: AvoidanceContext) -> None:
+    def reset(self) -> None:
         """Build the collaborators for this run; ``d_min`` is the parameters' or else the context's (the scenario's).
 
         Raises
@@ -139,7 +139,8 @@ class VelocitySearchPolicy(AvoidancePolicy):
         ValueError
             If a given ``obstacle_domain_radius`` violates eq. (6) for that ``d_min``.
         """
-        super().reset(context)
+        super().reset()
+        context = self.context
         p = self.params
         d_min = context.d_min if p.d_min is None else p.d_min
         compiled = p.use_compiled
@@ -371,9 +372,10 @@ class PVO(VelocitySearchPolicy):
     Params = PVOParams
     params: PVOParams
 
-    def reset(self, context: AvoidanceContext) -> None:
+    def reset(self) -> None:
         """The collaborators of :meth:`VelocitySearchPolicy.reset` and the closed-loop prediction on the context's rollout."""
-        super().reset(context)
+        super().reset()
+        context = self.context
         p = self.params
         self.prediction = ClosedLoopPrediction.of(
             context.rollout,

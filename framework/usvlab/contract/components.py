@@ -591,9 +591,16 @@ class AvoidancePolicy(Component):
     passive_modes: ClassVar[frozenset[str]] = frozenset({"path_following"})
     context: AvoidanceContext
 
-    def reset(self, context: AvoidanceContext) -> None:
-        """Called once before a run."""
+    def bind(self, context: AvoidanceContext) -> None:
+        """Called once, before the first episode (run), with what the policy may use: kept as :attr:`context`."""
         self.context = context
+
+    def reset(self) -> None:
+        """Called at the start of every episode (run), after :meth:`bind`: start from a clean state.
+
+        Build here whatever a run changes (kept decisions, counters, per-obstacle records), from
+        :attr:`context` and the parameters.  The default does nothing.
+        """
 
     @abstractmethod
     def decide(self, t: float, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand) -> AvoidanceDecision:

@@ -18,7 +18,9 @@ with, the references handed to the controller) is a fresh copy.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -297,7 +299,7 @@ class ClosedLoopVessel:
         self._passive = avoidance.passive_modes
         # the route is the guidance law's own copy (it may keep and change it)
         call(self._names["guidance"], 0.0, guidance.reset, np.array(route, dtype=float), float(speed))
-        call(self._names["avoidance"], 0.0, avoidance.reset, context)
+        start_episode(avoidance, context, self._names["avoidance"])
         self._eta = np.array([[state.position[0], state.position[1], wrap_angle(float(state.heading))]])
         self._nu = np.array([[float(state.speed), 0.0, 0.0]])
         self._eta.setflags(write=False)  # the state is handed to every component: read-only
@@ -498,5 +500,24 @@ def bound_policy(
     c = registry.build(Controller, controller)
     c.bind(p)
     policy = registry.build(AvoidancePolicy, kind, params)
-    policy.reset(avoidance_context(registry, p, c, settings))
+    start_episode(policy, avoidance_context(registry, p, c, settings), "avoidance")
     return policy
+
+
+def start_episode(policy: AvoidancePolicy, context: AvoidanceContext, name: str = "avoidance") -> None:
+    """Bind ``policy`` to ``context`` and reset it for a new episode (errors named ``name``).
+
+    A policy written before the two verbs were separated overrides ``reset(context)``: it is
+    called that way, with a :class:`DeprecationWarning` (bind once, reset per episode).
+    """
+    call(name, 0.0, policy.bind, context)
+    if inspect.signature(policy.reset).parameters:
+        warnings.warn(
+            f"{type(policy).__name__}.reset(context) is deprecated: override bind(context) for what the policy keeps "
+            "of its context and reset() for what each episode starts from",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        call(name, 0.0, policy.reset, context)
+    else:
+        call(name, 0.0, policy.reset)
