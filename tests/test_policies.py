@@ -278,3 +278,46 @@ def test_give_way_duty_takes_precedence_over_standing_on():
     decisions = df[df["searched"]]
     assert math.degrees(decisions["psi_d"].iloc[0]) >= 30.0 - 1e-6
     assert (np.degrees(wrap_angle(decisions["psi_d"] - decisions["psi"])) > -1.0).all()
+
+
+def test_a_policy_sees_the_route_and_the_active_leg_as_the_guidance_does(tmp_path):
+    """A policy meaning "45 deg to starboard of the path" can say it: the context holds the route and
+    every command the active leg's bearing (an L-shaped route: the second leg heads east)."""
+    import usvlab
+    from usvlab.app import api
+    from usvlab.sim.registry import make_registry
+
+    seen = []
+
+    class OffPath(usvlab.AvoidancePolicy):
+        kind = "off_path"
+
+        def decide(self, t, eta, nu, obstacles, command):
+            route = self.context.route
+            seen.append((route.copy(), float(command.path_angle[0]), route.flags.writeable))
+            if 5.0 <= t < 5.05:  # one sample 45 deg to starboard of the path
+                off = float(command.path_angle[0]) + math.radians(45)
+                return usvlab.AvoidanceDecision(float(command.speed[0]), off, "avoiding")
+            return self.passes_through(command)
+
+    class Plugin:
+        @usvlab.hookimpl
+        def usvlab_register_avoidance(self, register):
+            register(OffPath)
+
+    reg = make_registry([Plugin()])
+    sc = usvlab.resolve_scenario(
+        {
+            "name": "l_route", "duration": 60.0,
+            "own_ship": {"position": [0.0, 0.0], "heading": 0.0, "speed": 4.0, "waypoints": [[0, 0], [60, 0], [60, 300]]},
+            "obstacles": [], "components": {"avoidance": {"kind": "off_path"}},
+        },
+        registry=reg,
+    )  # fmt: skip
+    res = api.run(sc, registry=reg)
+    assert np.array_equal(seen[0][0], [[0, 0], [60, 0], [60, 300]])
+    angles = {round(a, 6) for _, a, _ in seen}
+    assert angles == {0.0, round(math.pi / 2, 6)}  # north on the first leg, east on the second
+    assert seen[-1][1] == pytest.approx(math.pi / 2) and not any(w for _, _, w in seen)  # the route is read-only
+    df = res.trajectory
+    assert df.loc[df["t"].sub(5.0).abs() < 1e-9, "psi_d"].iloc[0] == pytest.approx(math.radians(45))

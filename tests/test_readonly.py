@@ -323,11 +323,12 @@ def test_the_views_share_memory_and_refuse_writes():
         assert wrote_read_only(ei.value)
     p[0, 0] = 5.0  # the owner keeps writing its array; the view follows
     assert seen.position[0, 0] == 5.0
-    cmd = GuidanceCommand(np.ones(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    cmd = GuidanceCommand(np.ones(1), np.zeros(1), np.zeros(1), np.zeros(1), np.full(1, 0.5))
     shown = readonly_command(cmd)
     assert vars(shown).keys() == vars(cmd).keys() and isinstance(shown, GuidanceCommand)
     for mine, theirs in zip(vars(cmd).values(), vars(shown).values()):
         assert np.shares_memory(mine, theirs) and not theirs.flags.writeable and mine.flags.writeable
+    assert readonly_command(GuidanceCommand(np.ones(1), np.zeros(1), np.zeros(1), np.zeros(1))).path_angle is None
     assert not readonly([1.0, 2.0]).flags.writeable
     assert not wrote_read_only(ValueError("something else"))
 

@@ -92,12 +92,13 @@ class LOS(GuidanceLaw):
         if eta.shape[0] == 1:  # the engine's own step: plain floats (the same arithmetic as the batch path)
             psi_p, e1 = self._leg_error(float(eta[0, 0]), float(eta[0, 1]))
             heading = usvlab.wrap_angle(psi_p + math.atan(-e1 / self.params.lookahead))
-            return GuidanceCommand(np.array([0.0 if stop else self.speed]), np.array([heading]), np.zeros(1), np.array([e1]))
+            speed = np.array([0.0 if stop else self.speed])
+            return GuidanceCommand(speed, np.array([heading]), np.zeros(1), np.array([e1]), np.array([psi_p]))
         psi_p, e = self.cross_track(eta)
         n = len(eta)
         course = psi_p + np.arctan(-e / self.params.lookahead)
         speed = np.full(n, 0.0 if stop else self.speed)
-        return GuidanceCommand(speed, usvlab.wrap_angle(course) * np.ones(n), np.zeros(n), e)
+        return GuidanceCommand(speed, usvlab.wrap_angle(course) * np.ones(n), np.zeros(n), e, np.full(n, psi_p))
 
 
 @usvlab.hookimpl

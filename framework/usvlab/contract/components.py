@@ -380,12 +380,17 @@ class GuidanceCommand:
         Feed-forward ``psi_d_dot`` (rad/s), zero if the law gives none.
     cross_track_error
         Signed cross-track error ``e`` (m), positive to starboard of the path.
+    path_angle
+        Bearing ``psi_p`` (rad) of the active leg the command steers along (``None`` if the law
+        has no notion of a leg): a policy that means "turn 45 deg off the path" says
+        ``path_angle + radians(45)``.
     """
 
     speed: Array
     heading: Array
     yaw_rate: Array
     cross_track_error: Array
+    path_angle: Array | None = None
 
 
 class GuidanceLaw(Component):
@@ -531,6 +536,10 @@ class AvoidanceContext:
     d_min
         The scenario's safe distance (m, ``Scenario.d_min``, eqs. (5)-(6) of the paper): a policy
         takes it unless its own parameters give one.
+    route
+        The own ship's route as its guidance law follows it: waypoints ``[north, east]`` (m),
+        shape ``(k, 2)``, read-only (``None`` for a policy reset outside a run).  The active leg's
+        bearing comes with every command (:attr:`GuidanceCommand.path_angle`).
     """
 
     plant: PlantModel
@@ -541,6 +550,7 @@ class AvoidanceContext:
     own_length: float
     rng: np.random.Generator
     d_min: float = 20.0
+    route: Array | None = None
 
 
 @dataclass(frozen=True)

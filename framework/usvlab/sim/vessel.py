@@ -199,11 +199,14 @@ def readonly_command(cmd: GuidanceCommand) -> GuidanceCommand:
     psi.setflags(write=False)
     r.setflags(write=False)
     e.setflags(write=False)
+    a = cmd.path_angle
+    if a is not None:
+        a = readonly(np.asarray(a, dtype=float))
     if type(cmd) not in _FILL_IN:
-        return dataclasses.replace(cmd, speed=u, heading=psi, yaw_rate=r, cross_track_error=e)
+        return dataclasses.replace(cmd, speed=u, heading=psi, yaw_rate=r, cross_track_error=e, path_angle=a)
     out: GuidanceCommand = _new(GuidanceCommand)
     d = out.__dict__
-    d["speed"], d["heading"], d["yaw_rate"], d["cross_track_error"] = u, psi, r, e
+    d["speed"], d["heading"], d["yaw_rate"], d["cross_track_error"], d["path_angle"] = u, psi, r, e, a
     return out
 
 
@@ -219,6 +222,7 @@ def avoidance_context(
     settings: RunSettings = RunSettings(),
     own_length: float = 8.0,
     rng: np.random.Generator | None = None,
+    route: Array | None = None,
 ) -> AvoidanceContext:
     """The context a policy is reset with.
 
@@ -235,6 +239,8 @@ def avoidance_context(
         Hull length (m).
     rng
         Generator handed to the policy (default: seeded with 0).
+    route
+        The vessel's route ``(k, 2)`` (m), handed to the policy read-only.
     """
     integrate_fn = INTEGRATORS[settings.integrator]
 
@@ -244,7 +250,8 @@ def avoidance_context(
     fast = registry.closed_loop_rollout(plant, controller, settings.integrator) if settings.compiled_rollout else None
     rollout: ClosedLoopRollout = fast if fast is not None else ReferenceRollout(controller, integrate)
     rng = rng or np.random.default_rng(0)
-    return AvoidanceContext(plant, controller, integrate, rollout, settings.dt, own_length, rng, settings.d_min)
+    view = None if route is None else readonly(np.array(route, dtype=float))
+    return AvoidanceContext(plant, controller, integrate, rollout, settings.dt, own_length, rng, settings.d_min, view)
 
 
 class ClosedLoopVessel:
@@ -449,7 +456,7 @@ def build_vessel(
     avoidance = registry.build(AvoidancePolicy, *choice("avoidance"))
     controller.bind(plant)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    context = avoidance_context(registry, plant, controller, settings, state.length, rng)
+    context = avoidance_context(registry, plant, controller, settings, state.length, rng, route)
     return ClosedLoopVessel(
         state.name,
         plant=plant,

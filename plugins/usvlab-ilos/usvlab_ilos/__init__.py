@@ -56,7 +56,7 @@ class IntegralLOS(LOS):
         cmd = super().guide(t, eta, nu)
         psi_p, e = self.cross_track(eta)
         course = psi_p - np.arctan((e + self.params.integral_gain * self._ei) / self.params.lookahead)
-        return GuidanceCommand(cmd.speed, usvlab.wrap_angle(course) * np.ones(len(eta)), cmd.yaw_rate, e)
+        return GuidanceCommand(cmd.speed, usvlab.wrap_angle(course) * np.ones(len(eta)), cmd.yaw_rate, e, cmd.path_angle)
 
 
 @usvlab.hookimpl
