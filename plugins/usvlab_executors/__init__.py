@@ -272,6 +272,7 @@ def _supervised(
     fn: Callable[[T], R], tasks: Sequence[T], size: int, timeout: float | None
 ) -> Generator[tuple[int, R | TaskFailed], None, None]:
     """Run the tasks on ``size`` supervised worker processes; see :class:`LocalExecutor`."""
+    # long: the supervisor's one event loop (results, deaths, timeouts, refills) reads best whole
     import pickle
     import time
     from collections import deque

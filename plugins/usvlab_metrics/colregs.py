@@ -188,6 +188,7 @@ class ColregCompliance(Metric):
         course and speed and give way at once).  ``geometry`` is the obstacle's
         :class:`usvlab.contract.trajectory.EncounterGeometry` if the caller has it already.
         """
+        # long: one obstacle's scores, term after term as the module docstring lists them
         from usvlab.contract.trajectory import encounter_geometry
 
         p = self.params

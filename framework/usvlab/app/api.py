@@ -13,7 +13,7 @@ from typing import Any
 
 import pandas as pd
 
-from ..contract.defaults import ABLATION_VARIANTS, DEFAULT_POLICIES
+from ..contract.defaults import ABLATION_VARIANTS, DEFAULT_POLICIES, FAMILY_DEFAULTS
 from ..contract.errors import ConfigError, UsvlabError
 from ..contract.extensions import Executor
 from ..contract.storage import atomic_write_json, file_target, folder_lock
@@ -297,7 +297,7 @@ def batch(
     *,
     policies: str | Sequence[str | Any] = DEFAULT_POLICIES,
     registry: Registry | None = None,
-    executor: str = "local",
+    executor: str = FAMILY_DEFAULTS["executor"],
     executor_params: Mapping[str, Any] | None = None,
     workers: int | None = None,
     resume: bool = False,

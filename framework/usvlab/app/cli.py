@@ -16,7 +16,7 @@ from typing import Annotated, Any, Optional
 import typer
 from pydantic import ValidationError
 
-from ..contract.defaults import DEFAULT_POLICIES, SWEEP_POLICIES
+from ..contract.defaults import DEFAULT_POLICIES, FAMILY_DEFAULTS, SWEEP_POLICIES
 from ..contract.errors import ConfigError, OutputError, SimulationError, UsvlabError
 from ..contract.families import ALL_FAMILIES, FAMILIES
 from ..contract.storage import atomic_write_json, folder_lock
@@ -496,7 +496,9 @@ def batch_cmd(
     suites: Annotated[list[Path], typer.Argument(help="folders of scenario files, suite manifests, or scenario files")],
     out: Annotated[Path, typer.Option("--out", "-o", help="the result store (a folder)")],
     avoidance: VariantsOpt = DEFAULT_POLICY_LIST,
-    executor: Annotated[str, typer.Option(help="where the runs are computed: local (default) or dask, or a plugin's")] = "local",
+    executor: Annotated[
+        str, typer.Option(help="where the runs are computed: local (default) or dask, or a plugin's")
+    ] = FAMILY_DEFAULTS["executor"],
     address: Annotated[
         Optional[str], typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (default: a LocalCluster)")
     ] = None,

@@ -8,6 +8,21 @@ package could stand in for it.
 
 from __future__ import annotations
 
+#: The component a scenario uses for each family it leaves unnamed, and the evaluation plugins a
+#: command uses unless told otherwise (the families' ``default``, :mod:`usvlab.contract.families`).
+FAMILY_DEFAULTS: dict[str, str] = {
+    "plant": "fossen3dof",
+    "traffic": "constant_velocity",
+    "guidance": "los",
+    "avoidance": "none",
+    "controller": "pd",
+    "metric": "core",
+    "generator": "colreg",
+    "executor": "local",
+}
+#: The avoidance policy that passes the guidance through (the baseline run of the efficiency metrics).
+NO_AVOIDANCE = "none"
+
 #: The policies of ``compare``, ``paper``, ``batch`` and Monte-Carlo specs: the paper's method
 #: and its two baselines.
 DEFAULT_POLICIES: tuple[str, ...] = ("pvo", "vo", "sbg_srf")

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from . import hookspecs
 from .components import AvoidancePolicy, Component, Controller, GuidanceLaw, PlantModel, TrafficModel
+from .defaults import FAMILY_DEFAULTS
 from .extensions import Executor, Metric, ScenarioGenerator
 
 
@@ -61,7 +62,7 @@ FAMILIES: dict[str, Family] = {
             "plant",
             PlantModel,
             hookspecs.usvlab_register_plants,
-            "fossen3dof",
+            FAMILY_DEFAULTS["plant"],
             "vessel dynamics: derivatives of eta and nu",
             "check_plant",
         ),
@@ -69,7 +70,7 @@ FAMILIES: dict[str, Family] = {
             "traffic",
             TrafficModel,
             hookspecs.usvlab_register_traffic,
-            "constant_velocity",
+            FAMILY_DEFAULTS["traffic"],
             "motion of the obstacle vessels",
             "check_traffic",
         ),
@@ -77,7 +78,7 @@ FAMILIES: dict[str, Family] = {
             "guidance",
             GuidanceLaw,
             hookspecs.usvlab_register_guidance,
-            "los",
+            FAMILY_DEFAULTS["guidance"],
             "path following: desired speed and heading",
             "check_guidance",
         ),
@@ -85,7 +86,7 @@ FAMILIES: dict[str, Family] = {
             "avoidance",
             AvoidancePolicy,
             hookspecs.usvlab_register_avoidance,
-            "none",
+            FAMILY_DEFAULTS["avoidance"],
             "collision avoidance between guidance and controller",
             "check_avoidance",
         ),
@@ -93,7 +94,7 @@ FAMILIES: dict[str, Family] = {
             "controller",
             Controller,
             hookspecs.usvlab_register_controllers,
-            "pd",
+            FAMILY_DEFAULTS["controller"],
             "motion control: forces from the reference",
             "check_controller",
         ),
@@ -104,16 +105,30 @@ FAMILIES: dict[str, Family] = {
 TOOLS: dict[str, Family] = {
     f.name: f
     for f in (
-        Family("metric", Metric, hookspecs.usvlab_register_metrics, "core", "values computed from a stored run", "check_metric"),
+        Family(
+            "metric",
+            Metric,
+            hookspecs.usvlab_register_metrics,
+            FAMILY_DEFAULTS["metric"],
+            "values computed from a stored run",
+            "check_metric",
+        ),
         Family(
             "generator",
             ScenarioGenerator,
             hookspecs.usvlab_register_generators,
-            "colreg",
+            FAMILY_DEFAULTS["generator"],
             "scenario suites drawn from a seed",
             "check_generator",
         ),
-        Family("executor", Executor, hookspecs.usvlab_register_executors, "local", "where a batch's runs are computed", ""),
+        Family(
+            "executor",
+            Executor,
+            hookspecs.usvlab_register_executors,
+            FAMILY_DEFAULTS["executor"],
+            "where a batch's runs are computed",
+            "",
+        ),
     )
 }
 

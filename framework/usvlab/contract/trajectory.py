@@ -217,6 +217,7 @@ def encounters(scenario: Scenario, df: pd.DataFrame) -> dict[str, dict[str, Any]
 
 def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> Metrics:
     """Metrics of a run from its trajectory table ``df`` (layout of :mod:`usvlab.sim.engine`)."""
+    # long: one pass over the trajectory gives every field of Metrics, block by block as the module docstring defines them
     ev = scenario.evaluation
     t = df["t"].to_numpy()
     dt = scenario.dt

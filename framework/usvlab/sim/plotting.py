@@ -63,6 +63,7 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
     When the obstacles react to the own ship their tracks differ between runs
     and are drawn per run, in the run's colour.
     """
+    # long: one chart drawn element by element (own track, obstacles, domains, marks, legend, axes)
     fig = Figure(figsize=(7.5, 7.0))
     ax = fig.add_subplot()
     wp = np.asarray(scenario.own_ship.waypoints)

@@ -44,6 +44,7 @@ from ..contract.components import (
     VesselFactory,
     VesselState,
 )
+from ..contract.defaults import FAMILY_DEFAULTS
 from ..contract.errors import SimulationError
 from ..contract.integrators import INTEGRATORS
 from ..contract.kinematics import ned_velocity, wrap_angle
@@ -498,8 +499,8 @@ def bound_policy(
     kind: str,
     params: Mapping[str, Any] | None = None,
     *,
-    plant: str = "fossen3dof",
-    controller: str = "pd",
+    plant: str = FAMILY_DEFAULTS["plant"],
+    controller: str = FAMILY_DEFAULTS["controller"],
     settings: RunSettings = RunSettings(),
 ) -> AvoidancePolicy:
     """An avoidance policy reset on a default-parameter plant and controller: for tools, benchmarks and tests."""

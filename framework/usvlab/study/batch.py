@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..contract.defaults import FAMILY_DEFAULTS
 from ..contract.errors import ConfigError, UsvlabError
 from ..contract.extensions import Executor, Metric, TaskFailed
 from ..contract.families import ALL_FAMILIES, FAMILIES
@@ -285,7 +286,7 @@ def execute(
         On Ctrl-C (or SIGTERM, turned into one by the CLI), after every finished row is kept.
     """
     if executor is None:
-        executor = registry.build(Executor, "local", {"workers": max(1, workers)})
+        executor = registry.build(Executor, FAMILY_DEFAULTS["executor"], {"workers": max(1, workers)})
     chosen = tuple(metric_plugins(registry, metrics))
     skipped = set(skip)
     rows: list[dict[str, Any] | None] = [None] * len(jobs)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..contract.defaults import NO_AVOIDANCE
 from ..contract.errors import UsvlabError
 from ..contract.extensions import RunRecord
 from ..sim.config import Scenario, config_hash
@@ -24,7 +25,7 @@ _BASELINES: dict[str, pd.DataFrame] = {}
 def baseline_scenario(scenario: Scenario, registry: Any = None) -> Scenario:
     """``scenario`` without obstacles and without avoidance: the reference of time lost and extra path."""
     sc = scenario.with_changes({"obstacles": []}, registry=registry)
-    return sc.with_component("avoidance", "none", registry=registry)
+    return sc.with_component("avoidance", NO_AVOIDANCE, registry=registry)
 
 
 def run_record(scenario: Scenario, trajectory: pd.DataFrame, wall_time: float, registry: Any) -> Any:

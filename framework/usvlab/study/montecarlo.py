@@ -221,6 +221,7 @@ def summarise(frame: pd.DataFrame, policies: Sequence[str], d_min: float, seed: 
 
 
 def summary_markdown(spec: MonteCarloSpec, summary: pd.DataFrame, frame: pd.DataFrame) -> str:
+    # long: the summary's rows in the order they are read
     def rate(r: pd.Series, key: str) -> str:
         return f"{100 * r[f'{key}_rate']:.1f} % [{100 * r[f'{key}_ci_low']:.1f}, {100 * r[f'{key}_ci_high']:.1f}]"
 

@@ -38,6 +38,7 @@ from typing import Any
 
 import pandas as pd
 
+from ..contract.defaults import FAMILY_DEFAULTS
 from ..contract.errors import UsvlabError
 from ..contract.extensions import Executor
 from ..contract.names import MAX_NAME_LENGTH, folder_label
@@ -128,7 +129,7 @@ def run_study(
 
     out = Path(out_dir)
     if executor is None:
-        executor = registry.build(Executor, "local", {"workers": max(1, workers)})
+        executor = registry.build(Executor, FAMILY_DEFAULTS["executor"], {"workers": max(1, workers)})
     chosen = metric_plugins(registry, metrics)
     previous = previous_invocations(out) if resume else []
     store = ResultStore(out, resume=resume, overwrite=overwrite and not resume)

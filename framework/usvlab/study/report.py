@@ -307,6 +307,7 @@ def build_report(
         If the store cannot be read, holds no run that counts, or ``reference`` is not one of its
         variants.
     """
+    # long: the report's sections in reading order, the Markdown and the HTML side by side
     root = Path(store)
     out = Path(out_dir) if out_dir is not None else root
     if worst < 0:
