@@ -140,6 +140,7 @@ def run(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="output folder (default: runs/<name>)")] = None,
     set_: SetOpt = None,
     figures: FiguresOpt = True,
+    animate: Annotated[bool, typer.Option("--animate", help="also write animation.gif (as 'usvlab animate' does)")] = False,
     kinds: Optional[dict[str, Optional[str]]] = None,
 ) -> None:
     """Run one scenario and write config.yaml, trajectory.parquet, metrics.json and figures."""
@@ -150,6 +151,11 @@ def run(
     with folder_lock(out):  # a second run into the same folder is refused, not mixed in
         result = api.run(sc)
         result.save(out, figures=figures)
+        if animate:
+            from ..sim.animation import ANIMATION_NAME
+            from ..sim.animation import animate as write_animation
+
+            write_animation(result.scenario, result.trajectory, out / ANIMATION_NAME)
     m = result.metrics
     dmin = "n/a" if m.min_distance is None else f"{m.min_distance:.2f} m"
     goal = f"reached at {m.time_to_goal:.1f} s" if m.reached_goal and m.time_to_goal is not None else "not reached"
@@ -158,6 +164,30 @@ def run(
         f"safety {'VIOLATED' if m.safety_violated else 'kept'}, collided {m.collided}, goal {goal}, "
         f"{m.sim_time:.1f} s simulated in {m.wall_time:.2f} s -> {out}"
     )
+
+
+@app.command("animate")
+@handle_errors
+def animate_cmd(
+    run_dir: Annotated[Path, typer.Argument(help="a run folder (usvlab run, or a kept run of usvlab batch --keep-runs)")],
+    out: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--out",
+            "-o",
+            help="the film, .gif or .mp4 (MP4 needs the optional extra 'animation': imageio, imageio-ffmpeg); "
+            "default RUN_DIR/animation.gif",
+        ),
+    ] = None,
+    fps: Annotated[float, typer.Option(help="frames per second of film")] = 10.0,
+    speed: Annotated[float, typer.Option(help="seconds of simulation per second of film")] = 10.0,
+    trail: Annotated[float, typer.Option(help="seconds of track drawn behind each vessel")] = 30.0,
+) -> None:
+    """Animate a run: vessels, the d_min circle, trails, the route, time and mode (one frame per speed/fps s)."""
+    from ..sim.animation import animate_run
+
+    path = animate_run(run_dir, out, fps=fps, speed=speed, trail=trail)
+    typer.echo(f"wrote {path}")
 
 
 @app.command()
