@@ -64,6 +64,7 @@ __all__ = [
     "RolloutResult",
     "RunResult",
     "Scenario",
+    "Simulation",
     "SimulationError",
     "TrafficContext",
     "TrafficModel",
@@ -93,6 +94,10 @@ def __getattr__(name: str) -> Any:
         from .app import api
 
         return getattr(api, name)
+    if name == "Simulation":
+        from .sim.simulation import Simulation
+
+        return Simulation
     if name == "Metrics":
         from .contract.trajectory import Metrics
 

@@ -343,12 +343,24 @@ class ClosedLoopVessel:
         return self.decision is not None and self.decision.mode not in self._passive
 
     # -- one step ----------------------------------------------------------------------------
-    def decide(self, t: float, obstacles: Obstacles) -> None:
+    def decide(self, t: float, obstacles: Obstacles, override: AvoidanceDecision | None = None) -> None:
         """Guidance, avoidance and control at ``t`` (s): sets :attr:`command`, :attr:`decision`, :attr:`tau`.
 
         The components get the state read-only; the policy gets read-only views of the
         obstacles and of the guidance command (the engine records the originals).
+
+        Parameters
+        ----------
+        t
+            Simulated time (s).
+        obstacles
+            The traffic at ``t`` (the policy sees read-only views of it).
+        override
+            A decision to use instead of the policy's (the policy is not asked at this sample;
+            the guidance law still updates and guides, the controller turns it into forces).
+            Its mode must be one of the policy's modes, and its references finite.
         """
+        # long: one sample's components in the order they run, each output checked: one body, no extra calls per step
         n = self._names
         eta, nu = self._eta, self._nu
         call(n["guidance"], t, self.guidance.update, t, eta[0], nu[0], self.dt, given=OWN_STATE)
@@ -368,17 +380,20 @@ class ClosedLoopVessel:
             shown = readonly_command(cmd)
         except (TypeError, ValueError) as exc:
             raise SimulationError(f"guide() fields must be arrays of numbers: {exc}", time=t, component=n["guidance"]) from None
-        try:
-            seen = readonly_obstacles(obstacles)
-        except (TypeError, ValueError) as exc:
-            raise SimulationError(f"the obstacles are not arrays of numbers: {exc}", time=t, component="traffic") from None
-        decision = call(n["avoidance"], t, self.avoidance.decide, t, eta[0], nu[0], seen, shown, given=POLICY_INPUTS)
-        if not isinstance(decision, AvoidanceDecision):
-            raise SimulationError(
-                f"decide() returned {type(decision).__name__}, expected usvlab.AvoidanceDecision",
-                time=t,
-                component=n["avoidance"],
-            )
+        if override is None:
+            try:
+                seen = readonly_obstacles(obstacles)
+            except (TypeError, ValueError) as exc:
+                raise SimulationError(f"the obstacles are not arrays of numbers: {exc}", time=t, component="traffic") from None
+            decision = call(n["avoidance"], t, self.avoidance.decide, t, eta[0], nu[0], seen, shown, given=POLICY_INPUTS)
+            if not isinstance(decision, AvoidanceDecision):
+                raise SimulationError(
+                    f"decide() returned {type(decision).__name__}, expected usvlab.AvoidanceDecision",
+                    time=t,
+                    component=n["avoidance"],
+                )
+        else:
+            decision = override
         _finite((decision.speed, decision.heading, decision.yaw_rate), "avoidance reference", t, n["avoidance"])
         if decision.mode not in self._modes:
             raise SimulationError(

@@ -1,0 +1,440 @@
+"""A simulation stepped one sampling period at a time: :class:`Simulation`.
+
+Per step ``k`` at ``t = k T``: the traffic is observed, the own ship decides (guidance ->
+avoidance -> controller, :meth:`usvlab.sim.vessel.ClosedLoopVessel.decide`), the step is
+recorded, reactive traffic advances, and the own ship's plant is integrated.  Deterministic
+for a given scenario and seed (all randomness comes from a generator seeded with
+``scenario.seed``, or the seed given to :meth:`Simulation.reset`).
+
+:func:`usvlab.sim.engine.simulate` is this loop run to its end: ``reset()``, then ``step()``
+until ``done``.  A caller stepping it (a learning method, a test) may hand the own ship a
+decision of its own for any sample instead of the policy's.
+
+Components see the run's arrays read-only (:mod:`usvlab.sim.vessel`): the traffic model gets the
+own ship's state as read-only views, the policy the obstacles as read-only views of what the
+traffic model returned, and the simulation records its own, unchanged, arrays.  A component that
+writes into one stops the run with a :class:`usvlab.SimulationError` naming it.
+
+This module also holds the pieces of a run: the shared settings (:func:`run_settings`), the own
+ship (:func:`own_vessel`), the traffic model (:func:`traffic_model`) and the recorder of the
+trajectory table (:class:`Recorder`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..contract.components import Array, AvoidanceDecision, Obstacles, TrafficContext, TrafficModel, VesselState
+from ..contract.errors import SimulationError, UsvlabError
+from ..contract.kinematics import wrap_angle
+from ..contract.trajectory import compute_metrics, obstacle_column
+from .config import Scenario
+from .registry import Registry, default_registry
+from .result import RunResult
+from .vessel import (
+    TRAFFIC_INPUTS,
+    ClosedLoopVessel,
+    RunSettings,
+    build_vessel,
+    call,
+    describe,
+    readonly_obstacles,
+    vessel_factory,
+)
+
+__all__ = ["Simulation"]  # the pieces of a run below are the engine's (importable from usvlab.sim.engine too)
+
+OWN_COLUMNS = ("x", "y", "psi", "u", "v", "r")
+OBSTACLE_FIELDS = ("x", "y", "course", "speed", "distance")
+VESSEL_FAMILIES = ("plant", "guidance", "avoidance", "controller")
+
+
+class Recorder:
+    """Per-step rows appended as plain tuples; :meth:`record` adds one step, :meth:`frame` returns the table.
+
+    Memory grows with the steps actually run (a run stopped early costs no more than it ran).
+    """
+
+    SCALARS = ("t", "u_d", "psi_d", "r_d", "guidance_u_d", "guidance_psi_d", "cross_track_error")
+    FLOATS = (*SCALARS, *OWN_COLUMNS, "tau_u", "tau_v", "tau_r")
+
+    def __init__(self, obstacle_names: tuple[str, ...]) -> None:
+        self.names = obstacle_names
+        self.rows: list[tuple[float, ...]] = []
+        self.flags: list[tuple[int, bool, bool, bool]] = []  # waypoint, goal reached, avoiding, searched
+        self.modes: list[str] = []
+        self.targets: list[str] = []
+        self.positions: list[list[list[float]]] = []  # per step (m, 2), copied: a model may reuse its arrays
+        self.velocities: list[list[list[float]]] = []
+
+    @property
+    def n(self) -> int:
+        """Steps recorded."""
+        return len(self.rows)
+
+    def record(self, t: float, vessel: ClosedLoopVessel, obstacles: Obstacles) -> None:
+        """Append the step just decided by ``vessel`` at ``t`` (s), with the traffic it saw."""
+        cmd, decision = vessel.command, vessel.decision
+        assert cmd is not None and decision is not None  # decide() ran
+        self.rows.append(
+            (
+                t,
+                decision.speed,
+                wrap_angle(decision.heading),
+                decision.yaw_rate,
+                float(cmd.speed[0]),
+                float(cmd.heading[0]),
+                float(cmd.cross_track_error[0]),
+                *vessel.eta.tolist(),
+                *vessel.nu.tolist(),
+                *vessel.tau[0].tolist(),
+            )
+        )
+        self.flags.append((vessel.guidance.active_leg, vessel.guidance.finished, vessel.avoiding, decision.searched))
+        self.modes.append(decision.mode)
+        self.targets.append(decision.target or "")
+        if self.names:
+            self.positions.append(obstacles.position.tolist())
+            self.velocities.append(obstacles.velocity.tolist())
+
+    def frame(self, mode_categories: tuple[str, ...]) -> pd.DataFrame:
+        """The rows recorded as the trajectory table (layout in the documentation)."""
+        n = self.n
+        data = np.array(self.rows, dtype=float).reshape(n, len(self.FLOATS))
+        flags = np.array(self.flags, dtype=np.int64).reshape(n, 4)
+        cols: dict[str, Any] = {c: data[:, i] for i, c in enumerate(self.FLOATS)}
+        cats = list(dict.fromkeys([*mode_categories, *self.modes]))
+        cols["mode"] = pd.Categorical(self.modes, categories=cats)
+        cols["avoiding"] = flags[:, 2].astype(bool)
+        cols["searched"] = flags[:, 3].astype(bool)
+        cols["avoidance_target"] = pd.Categorical(self.targets)
+        cols["waypoint"] = flags[:, 0].astype(np.int32)
+        cols["goal_reached"] = flags[:, 1].astype(bool)
+        if self.names:
+            pos, vel = np.array(self.positions, dtype=float), np.array(self.velocities, dtype=float)  # (n, m, 2)
+            x, y = data[:, self.FLOATS.index("x")], data[:, self.FLOATS.index("y")]
+            for j, name in enumerate(self.names):
+                px, py, vx, vy = pos[:, j, 0], pos[:, j, 1], vel[:, j, 0], vel[:, j, 1]
+                values = {
+                    "x": px,
+                    "y": py,
+                    "course": np.arctan2(vy, vx),
+                    "speed": np.hypot(vx, vy),
+                    "distance": np.hypot(px - x, py - y),
+                }
+                for field in OBSTACLE_FIELDS:
+                    cols[obstacle_column(name, field)] = values[field]
+        front = ["t", *OWN_COLUMNS, "u_d", "psi_d", "mode", "avoiding", "cross_track_error"]
+        return pd.DataFrame(cols)[front + [c for c in cols if c not in front]]
+
+
+def run_settings(scenario: Scenario) -> RunSettings:
+    """The settings every vessel of a run of ``scenario`` shares: ``dt``, integrator, limits, rollout, ``d_min``."""
+    e = scenario.engine
+    return RunSettings(scenario.dt, e.integrator, e.max_speed, e.max_yaw_rate, e.compiled_rollout, scenario.d_min)
+
+
+def own_vessel(scenario: Scenario, registry: Registry, rng: np.random.Generator) -> ClosedLoopVessel:
+    """The own ship of ``scenario`` as a closed-loop vessel."""
+    own = scenario.own_ship
+    state = VesselState("own", np.array(own.position, dtype=float), float(own.heading), float(own.speed), float(own.length))
+    choices = {f: scenario.component(f).model_dump() for f in VESSEL_FAMILIES}
+    return build_vessel(
+        registry,
+        state,
+        route=np.asarray(own.waypoints, dtype=float),
+        speed=float(own.cruise_speed or own.speed),
+        components=choices,
+        settings=run_settings(scenario),
+        seed=rng,
+    )
+
+
+def traffic_model(scenario: Scenario, registry: Registry, rng: np.random.Generator) -> TrafficModel:
+    """The scenario's traffic model, bound (with a factory of vessels sharing the engine's settings) and reset."""
+    spec = scenario.component("traffic")
+    traffic = registry.build(TrafficModel, spec.kind, spec.params)
+    make_vessel = vessel_factory(registry, run_settings(scenario))
+    call("traffic", 0.0, traffic.bind, TrafficContext(scenario.dt, scenario.own_ship.length, make_vessel))
+    call("traffic", 0.0, traffic.reset, scenario.obstacle_states(), rng)
+    return traffic
+
+
+def observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
+    """The traffic at ``t`` (s), checked: an :class:`usvlab.Obstacles` of ``n_obstacles`` finite states.
+
+    Raises
+    ------
+    SimulationError
+        Naming the traffic model, if it returns anything else.
+    """
+    obstacles = call("traffic", t, traffic.observe, t, given=TRAFFIC_INPUTS)
+    if not isinstance(obstacles, Obstacles):
+        raise SimulationError(
+            f"observe() returned {type(obstacles).__name__}, expected usvlab.Obstacles", time=t, component="traffic"
+        )
+    try:
+        shapes = obstacles.position.shape, obstacles.velocity.shape
+    except AttributeError:
+        raise SimulationError(
+            "observe() gave an Obstacles whose position and velocity are not numpy arrays", time=t, component="traffic"
+        ) from None
+    if shapes != ((n_obstacles, 2), (n_obstacles, 2)):
+        raise SimulationError(
+            f"observe() gave positions {shapes[0]} and velocities {shapes[1]}, expected ({n_obstacles}, 2) each",
+            time=t,
+            component="traffic",
+        )
+    if (
+        n_obstacles
+        and not math.isfinite(
+            float(np.add.reduce(obstacles.position, axis=None)) + float(np.add.reduce(obstacles.velocity, axis=None))
+        )
+        and not (np.isfinite(obstacles.position).all() and np.isfinite(obstacles.velocity).all())
+    ):
+        raise SimulationError(
+            f"obstacle state is not finite (position {obstacles.position.tolist()}, velocity {obstacles.velocity.tolist()})",
+            time=t,
+            component="traffic",
+        )
+    return obstacles
+
+
+class _Episode:
+    """What one episode is made of, built afresh by every :meth:`Simulation.reset` (nothing is reused)."""
+
+    __slots__ = ("error", "obstacles", "rec", "scenario", "traffic", "vessel")
+
+    def __init__(self, scenario: Scenario, registry: Registry, seed: int) -> None:
+        rng = np.random.default_rng(seed)
+        self.scenario = scenario
+        self.traffic = traffic_model(scenario, registry, rng)
+        self.vessel = own_vessel(scenario, registry, rng)
+        self.rec = Recorder(tuple(o.name for o in scenario.obstacles))
+        self.obstacles = observe(self.traffic, 0.0, len(self.rec.names))
+        self.error: SimulationError | None = None
+
+
+class Simulation:
+    """One scenario simulated a sampling period at a time, by :meth:`step`.
+
+    ``reset()`` starts an episode, every ``step()`` runs one sampling period ``T`` (the
+    scenario's ``dt``), :attr:`done` says when the episode has ended, :meth:`result` is the
+    :class:`usvlab.RunResult` of the steps so far.  Stepped to its end without decisions of
+    its own, an episode is exactly :func:`usvlab.run`'s run of the scenario::
+
+        sim = usvlab.Simulation(scenario)
+        sim.reset()
+        while not sim.done:
+            sim.step()               # or sim.step(usvlab.AvoidanceDecision(...))
+        sim.result().metrics
+
+    Parameters
+    ----------
+    scenario
+        The scenario (validated, :func:`usvlab.load_scenario`).
+    registry
+        Where the components come from; ``None``: the default registry of the installed plugins.
+    """
+
+    def __init__(self, scenario: Scenario, registry: Registry | None = None) -> None:
+        if not isinstance(scenario, Scenario):
+            raise UsvlabError(f"Simulation needs a usvlab.Scenario (usvlab.load_scenario), not {type(scenario).__name__}")
+        self.scenario = scenario
+        self.registry = default_registry() if registry is None else registry
+        self._dt, self._last, self._stop_at_goal = scenario.dt, scenario.n_steps, scenario.engine.stop_at_goal
+        self._n_obstacles = len(scenario.obstacles)
+        self._episode: _Episode | None = None
+        self._k = 0  # index of the sample the state is at
+        self._t = 0.0  # its time, round(k dt, 9) s
+        self._done = False
+        self._wall0 = 0.0  # perf_counter() at the start of the episode (s)
+        self._wall = 0.0  # wall seconds of the episode, once it is over
+
+    # -- episodes ----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode at ``t = 0``: the traffic model and the own ship built afresh, the first traffic observed.
+
+        Parameters
+        ----------
+        seed
+            Seed of the episode's random generator (``0`` to ``2**63 - 1``); ``None``: the
+            scenario's ``seed``.  The same seed gives the same episode, bit for bit; the seed is
+            recorded in the scenario of :meth:`result`.
+
+        Raises
+        ------
+        UsvlabError
+            If ``seed`` is not an integer from 0 to ``2**63 - 1`` (a :class:`usvlab.ConfigError`
+            if it is out of that range).
+        SimulationError
+            If a component fails while it is bound or reset, or the first observation fails.
+        """
+        scenario = self.scenario
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+                raise UsvlabError(f"the seed must be an integer from 0 to 2**63 - 1, not {seed!r}")
+            if int(seed) != scenario.seed:
+                scenario = scenario.with_changes({"seed": int(seed)}, registry=self.registry)
+        self._episode = None  # a failed reset leaves no episode behind
+        self._k, self._t, self._done = 0, 0.0, False
+        self._episode = _Episode(scenario, self.registry, scenario.seed)
+        self._wall0 = time.perf_counter()
+
+    def step(self, decision: AvoidanceDecision | None = None) -> None:
+        """Run one sampling period from :attr:`time` ``t``: observe, decide, record, then advance to ``t + T``.
+
+        The traffic observed at ``t`` (:attr:`obstacles`) is handed to the own ship, whose
+        guidance law updates and guides, whose avoidance policy decides (or not, see
+        ``decision``) and whose controller turns the decision into forces; the step is
+        recorded; then, unless the episode ends here (the goal reached with
+        ``engine.stop_at_goal``, or the last sample ``t = duration``), the traffic and the own
+        ship advance to ``t + T`` and the traffic is observed there.
+
+        Parameters
+        ----------
+        decision
+            The decision for this sample instead of the policy's (the policy is not asked):
+            reference speed (m/s), heading (rad), yaw rate (rad/s), and a mode that must be one
+            of the policy's :attr:`modes` (it is recorded, and counts as avoiding unless it is
+            one of the policy's passive modes).  ``None``: the policy decides.
+
+        Raises
+        ------
+        UsvlabError
+            If there is no episode (call :meth:`reset`), the episode is over, or ``decision``
+            is not a finite :class:`usvlab.AvoidanceDecision` in one of the policy's modes
+            (nothing has run then: the episode goes on as if the call had not been made).
+        SimulationError
+            If a component fails, or the state becomes non-finite or diverges; the message gives
+            the time and the component, and the episode is over.
+        """
+        ep = self._episode
+        if ep is None or self._done:
+            raise UsvlabError(self._why_no_step())
+        t, vessel, obstacles = self._t, ep.vessel, ep.obstacles
+        try:
+            if decision is None:
+                vessel.decide(t, obstacles)
+            else:
+                vessel.decide(t, obstacles, self._checked(decision))
+            ep.rec.record(t, vessel, obstacles)
+            k = self._k
+            if k == self._last or (self._stop_at_goal and vessel.guidance.finished):
+                self._wall, self._done = time.perf_counter() - self._wall0, True
+            else:
+                call("traffic", t, ep.traffic.advance, t, self._dt, vessel.eta, vessel.nu, given=TRAFFIC_INPUTS)
+                vessel.advance(t)
+                self._k = k = k + 1
+                self._t = t = round(k * self._dt, 9)
+                ep.obstacles = observe(ep.traffic, t, self._n_obstacles)
+        except SimulationError as exc:
+            ep.error, self._wall, self._done = exc, time.perf_counter() - self._wall0, True
+            raise
+
+    def _checked(self, decision: AvoidanceDecision) -> AvoidanceDecision:
+        """``decision`` if it is a finite decision in one of the policy's modes; a :class:`UsvlabError` otherwise."""
+        if not isinstance(decision, AvoidanceDecision):
+            raise UsvlabError(f"step() takes a usvlab.AvoidanceDecision (or None), not {type(decision).__name__}")
+        policy = self.vessel.avoidance
+        if decision.mode not in policy.modes:
+            raise UsvlabError(
+                f"the decision's mode {decision.mode!r} is not one of the modes of the {describe(policy, 'policy')}: "
+                f"{', '.join(map(repr, policy.modes))}"
+            )
+        try:
+            values = [float(decision.speed), float(decision.heading), float(decision.yaw_rate)]
+        except (TypeError, ValueError) as exc:
+            raise UsvlabError(f"the decision's speed, heading and yaw rate must be numbers: {exc}") from None
+        if not all(map(math.isfinite, values)):
+            raise UsvlabError(f"the decision's speed, heading and yaw rate must be finite, not {values}")
+        return decision
+
+    def _why_no_step(self) -> str:
+        ep = self._episode
+        if ep is None:
+            return "no episode has started: call reset() first"
+        if ep.error is not None:
+            return f"the episode stopped with an error ({ep.error}); call reset() to start another"
+        return f"the episode ended at t = {self._t:g} s after {ep.rec.n} steps; call reset() to start another"
+
+    # -- what there is to see ----------------------------------------------------------------
+    def _live(self) -> _Episode:
+        if self._episode is None:
+            raise UsvlabError("no episode has started: call reset() first")
+        return self._episode
+
+    @property
+    def time(self) -> float:
+        """Simulated time ``t`` (s) of the present state: the sample the next :meth:`step` runs."""
+        return self._t
+
+    @property
+    def done(self) -> bool:
+        """The episode has ended: the last sample, the goal reached with ``engine.stop_at_goal``, or an error."""
+        return self._done
+
+    @property
+    def step_count(self) -> int:
+        """Steps run in this episode (rows of :meth:`result`'s trajectory)."""
+        return 0 if self._episode is None else self._episode.rec.n
+
+    @property
+    def own_state(self) -> tuple[Array, Array]:
+        """The own ship's pose ``eta = [x, y, psi]`` (m, m, rad) and body velocities ``nu = [u, v, r]``
+        (m/s, m/s, rad/s) at :attr:`time`: read-only arrays of shape ``(3,)``."""
+        vessel = self._live().vessel
+        return vessel.eta, vessel.nu
+
+    @property
+    def obstacles(self) -> Obstacles:
+        """The traffic at :attr:`time` as the policy sees it: read-only positions ``(m, 2)`` (m) and NED
+        velocities ``(m, 2)`` (m/s), lengths ``(m,)`` (m), one row per obstacle."""
+        return readonly_obstacles(self._live().obstacles)
+
+    @property
+    def modes(self) -> tuple[str, ...]:
+        """The avoidance policy's modes: what a decision handed to :meth:`step` may be in."""
+        return tuple(self.vessel.avoidance.modes)
+
+    @property
+    def vessel(self) -> ClosedLoopVessel:
+        """The own ship of this episode (its components, its last command and decision)."""
+        return self._live().vessel
+
+    @property
+    def traffic(self) -> TrafficModel:
+        """The traffic model of this episode."""
+        return self._live().traffic
+
+    @property
+    def wall_time(self) -> float:
+        """Wall-clock seconds (s) from the start of the episode (the end of :meth:`reset`) to its end, or to now
+        while it runs: for :func:`usvlab.sim.engine.simulate`, the loop's time; stepped by a caller, the
+        caller's time between the steps counts too (no clock is read at every step)."""
+        return self._wall if self._done else time.perf_counter() - self._wall0
+
+    def trajectory(self) -> pd.DataFrame:
+        """The trajectory table of the steps so far (a fresh frame: one row per step)."""
+        ep = self._live()
+        return ep.rec.frame(ep.vessel.avoidance.modes)
+
+    def result(self) -> RunResult:
+        """The episode so far as a :class:`usvlab.RunResult`: its scenario (with the episode's seed), the
+        trajectory table of the steps run and the metrics of :func:`usvlab.contract.trajectory.compute_metrics`.
+
+        Raises
+        ------
+        UsvlabError
+            Before the first step (there is no trajectory yet).
+        """
+        ep = self._live()
+        if ep.rec.n == 0:
+            raise UsvlabError("no step has run yet: call step() first")
+        df = self.trajectory()
+        return RunResult(ep.scenario, df, compute_metrics(ep.scenario, df, self.wall_time))
