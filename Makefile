@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= runs/paper
 
-.PHONY: setup demo test test-fast lint docs docs-reference bench bench-large figures clean
+.PHONY: setup demo test test-fast lint docs docs-reference bench bench-large figures clean mutation
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -62,6 +62,27 @@ figures: demo
 	for s in head_on overtaking crossing multi_vessel crossing_enu multi_vessel_enu; do \
 	  for f in trajectory distance_xte course_speed; do cp $(OUT)/$$s/$$f.png docs/figures/$${s}_$$f.png; done; \
 	done
+
+# Mutation testing (mutmut 3) of the CPA, velocity-obstacle, COLREG and kernel modules against their fast tests,
+# then the surviving mutants; docs/mutation.md.  Not part of `make test` (about 5 minutes on two cores).
+# mutmut wants the packages at the top of the folder it runs in and leaves decorated functions alone, so it
+# runs in mutants/, a copy of usvlab, usvlab_avoidance and the tests in which the kernels' @numba.njit is
+# applied after mutmut's trampolines: the original kernels and every mutant of them run compiled.
+mutation: setup
+	test -x $(BIN)/mutmut || $(BIN)/python -m pip install --quiet -e '.[mutation]'
+	rm -rf mutants && mkdir mutants
+	cp -r framework/usvlab plugins/usvlab_avoidance tests pyproject.toml mutants/
+	cd mutants/usvlab_avoidance && \
+	  names=$$(sed -n '/^@numba\.njit/{n;s/^def \([A-Za-z0-9_]*\).*/"\1", /p;}' kernels.py | tr -d '\n') && test -n "$$names" && \
+	  sed -i 's/^@numba\.njit(.*)$$/# &: applied at the end of the module (make mutation)/' kernels.py && \
+	  ! grep -q '^@' kernels.py && \
+	  printf '%s\n' '' '# make mutation: the trampolines stay Python, what they dispatch to is compiled' \
+	    "for _name in ($$names):" \
+	    '    _mutants = globals().get(f"mutants_x_{_name}__mutmut")' \
+	    '    for _key, _f in [(None, globals()[_name])] if _mutants is None else list(_mutants.items()):' \
+	    '        (globals() if _key is None else _mutants)[_key or _name] = numba.njit(nogil=True)(_f)' >> kernels.py
+	cd mutants && USVLAB_MUTATION=1 HYPOTHESIS_PROFILE=ci $(abspath $(BIN))/mutmut run --max-children 2
+	cd mutants && $(abspath $(BIN))/mutmut results
 
 clean:
 	rm -rf $(VENV) runs site .pytest_cache .hypothesis .mypy_cache .ruff_cache

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from usvlab.colregs import Encounter, EncounterSectors, classify
-from usvlab.kinematics import course_velocity
+from usvlab.contract.colregs import Encounter, EncounterSectors, classify
+from usvlab.contract.kinematics import course_velocity
 
 
 def one(own_pos, own_course, own_speed, tgt_pos, tgt_course, tgt_speed, sectors=None):

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from usvlab.cpa import EPS_SPEED, collision_risk, cpa
+from usvlab.contract.cpa import EPS_SPEED, collision_risk, cpa
 from usvlab_avoidance.velocity_obstacle import (
     V1_MOVING_AWAY,
     V2_PASS_B_TO_STARBOARD,
@@ -119,6 +119,13 @@ def test_risk_condition_eq5():
     assert not collision_risk(-1.0, 5.0, 50.0, 20.0)  # already past the CPA
     assert not collision_risk(60.0, 5.0, 50.0, 20.0)  # too far in the future
     assert not collision_risk(10.0, 25.0, 50.0, 20.0)  # passes clear
+    # the bounds of eq. (5) are inclusive: t_CPA = 0 (the closest approach is now), t_CPA = t_max, d_CPA = d_min
+    assert collision_risk(0.0, 5.0, 50.0, 20.0)
+    assert collision_risk(50.0, 20.0, 50.0, 20.0)
+    assert not collision_risk(np.nextafter(0.0, -1.0), 5.0, 50.0, 20.0)
+    assert not collision_risk(np.nextafter(50.0, 51.0), 5.0, 50.0, 20.0)
+    assert not collision_risk(10.0, np.nextafter(20.0, 21.0), 50.0, 20.0)
+    assert collision_risk(np.array([0.0, -1.0]), np.array([5.0, 5.0]), 50.0, 20.0).dtype == np.bool_
     assert domain_radius_b(20.0, 8.0) == 12.0  # eq. (6) with Table 2: r_A + r_B = d_min
 
 

@@ -1,8 +1,9 @@
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from usvlab.kinematics import body_to_ned, relative_bearing, rotation, wrap_angle
+from usvlab.contract.kinematics import body_to_ned, relative_bearing, rotation, wrap_angle
 
 angles = st.floats(-1e4, 1e4, allow_nan=False)
 
@@ -39,3 +40,44 @@ def test_ned_conventions():
     # a target dead ahead-right of a north-going ship is on the starboard side
     assert 0 < relative_bearing([0, 0], 0.0, [10, 10]) < np.pi
     assert np.pi < relative_bearing([0, 0], 0.0, [10, -10]) < 2 * np.pi
+
+
+# wrap-around: the headings and bearings that the COLREG sectors are read from
+
+
+@given(st.floats(-50.0, 50.0), st.integers(-3, 3))
+def test_wrap_angle_scalar_and_array_paths_agree(a, k):
+    """The float path and the array path give the same angle in ``(-pi, pi]``, also for odd multiples of pi."""
+    for x in (a, k * np.pi, a + 2 * np.pi * k):
+        scalar, array = wrap_angle(float(x)), wrap_angle(np.array([x]))[0]
+        assert -np.pi < scalar <= np.pi and -np.pi < array <= np.pi
+        assert abs(scalar - array) < 1e-12 or {scalar, array} <= {np.pi, -np.pi}
+
+
+def test_wrap_angle_across_pi():
+    eps = 1e-12
+    assert wrap_angle(np.pi + eps) == pytest.approx(-np.pi + eps, abs=1e-15)
+    assert wrap_angle(-np.pi + eps) == -np.pi + eps
+    assert wrap_angle(np.array([np.pi + eps]))[0] == pytest.approx(-np.pi + eps, abs=1e-15)
+    assert wrap_angle(3 * np.pi) == np.pi and wrap_angle(-3 * np.pi) == np.pi
+
+
+@given(st.floats(-np.pi, np.pi), st.floats(1e-9, 1e-3), st.integers(-3, 3), st.floats(10.0, 1e4))
+def test_relative_bearing_wraps_at_the_bow(heading, eps, k, rng):
+    """A target a hair to starboard of the bow is at ``eps``, a hair to port at ``2 pi - eps``, whatever whole number of
+    turns the heading carries."""
+    psi = heading + 2 * np.pi * k
+    starboard = relative_bearing([0.0, 0.0], psi, [rng * np.cos(heading + eps), rng * np.sin(heading + eps)])
+    port = relative_bearing([0.0, 0.0], psi, [rng * np.cos(heading - eps), rng * np.sin(heading - eps)])
+    assert starboard == pytest.approx(eps, abs=1e-11)
+    assert port == pytest.approx(2 * np.pi - eps, abs=1e-11)
+    assert 0.0 <= starboard < np.pi < port < 2 * np.pi
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="relative_bearing documents [0, 2 pi) but np.mod(-1e-17, 2 pi) rounds to 2 pi: a line of sight a hair "
+    "anticlockwise of the bow gets 2 pi (the COLREG classifier reads 360 deg like 0 deg, so no encounter changes)",
+)
+def test_relative_bearing_stays_below_two_pi():
+    assert relative_bearing([0.0, 0.0], 1e-17, [1.0, 0.0]) < 2 * np.pi
