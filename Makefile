@@ -85,4 +85,4 @@ mutation: setup
 	cd mutants && $(abspath $(BIN))/mutmut results
 
 clean:
-	rm -rf $(VENV) runs site .pytest_cache .hypothesis .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs site mutants .pytest_cache .hypothesis .mypy_cache .ruff_cache

@@ -31,6 +31,7 @@ nav:
   - Beyond the paper: beyond.md
   - Batches at scale: batches.md
   - Benchmarks: benchmarks.md
+  - Mutation testing: mutation.md
 exclude_docs: |
   examples/
   hooks.py

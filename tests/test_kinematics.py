@@ -74,10 +74,7 @@ def test_relative_bearing_wraps_at_the_bow(heading, eps, k, rng):
     assert 0.0 <= starboard < np.pi < port < 2 * np.pi
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="relative_bearing documents [0, 2 pi) but np.mod(-1e-17, 2 pi) rounds to 2 pi: a line of sight a hair "
-    "anticlockwise of the bow gets 2 pi (the COLREG classifier reads 360 deg like 0 deg, so no encounter changes)",
-)
 def test_relative_bearing_stays_below_two_pi():
-    assert relative_bearing([0.0, 0.0], 1e-17, [1.0, 0.0]) < 2 * np.pi
+    # np.mod(-1e-17, 2 pi) rounds to 2 pi: a line of sight a hair anticlockwise of the bow must read 0, not 2 pi
+    assert relative_bearing([0.0, 0.0], 1e-17, [1.0, 0.0]) == 0.0
+    assert np.all(relative_bearing([0.0, 0.0], np.array([1e-17, 0.5]), np.array([[1.0, 0.0], [1.0, 0.0]])) < 2 * np.pi)

@@ -115,4 +115,5 @@ def relative_bearing(own_position: ArrayLike, own_heading: ArrayLike, target_pos
     d = np.asarray(target_position, dtype=float) - np.asarray(own_position, dtype=float)
     los = np.arctan2(d[..., 1], d[..., 0])
     b = np.mod(los - np.asarray(own_heading, dtype=float), TWO_PI)
+    b = np.where(b >= TWO_PI, 0.0, b)  # np.mod of a hair below 0 rounds to 2 pi itself
     return float(b) if np.ndim(b) == 0 else b
