@@ -358,3 +358,17 @@ def test_report_works_on_a_partial_store(tmp_path):
     assert "| pvo " in text and "0.0 % [0.0, 79.3]" in text  # one run: a wide interval
     assert "the closed-loop prediction diverged" in html.read_text()
     assert "trajectories need &#x27;usvlab batch --keep-runs&#x27;" in html.read_text()
+
+
+def test_a_row_torn_by_a_crash_is_cut_before_the_next_one_is_journaled(tmp_path):
+    st = ResultStore(tmp_path, flush_interval=1e9)
+    st.add({"scenario": "a", "avoidance": "pvo", "status": "ok", "config_hash": "k1", "x": 1.0})
+    os.close(st._journal)  # the process dies here: no compaction
+    journal = tmp_path / "journal.jsonl"
+    journal.write_bytes(journal.read_bytes() + b'{"scenario": "b", "avo')  # a row cut mid-write
+    resumed = ResultStore(tmp_path, resume=True)
+    assert resumed.torn_rows == 1 and len(resumed) == 1
+    resumed.add({"scenario": "c", "avoidance": "pvo", "status": "ok", "config_hash": "k3", "x": 3.0})
+    assert sorted(load_results(tmp_path)["scenario"]) == ["a", "c"]  # the journal reads whole again
+    resumed.close()
+    assert sorted(pd.read_parquet(tmp_path / "results.parquet")["scenario"]) == ["a", "c"]

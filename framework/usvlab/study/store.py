@@ -434,7 +434,8 @@ class ResultStore:
         try:
             if self._journal is None:
                 self.root.mkdir(parents=True, exist_ok=True)
-                self._journal = os.open(self.journal_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+                self._journal = os.open(self.journal_path, os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+                _cut_torn_tail(self._journal)
             start = os.lseek(self._journal, 0, os.SEEK_END)
             view = memoryview(data)
             while view:
@@ -498,6 +499,17 @@ class ResultStore:
                 self._journal = None
             if self.journal_path.exists() and self.journal_path.stat().st_size == 0 and self.path.exists():
                 self.journal_path.unlink()
+
+
+def _cut_torn_tail(fd: int) -> None:
+    """Cut a journal's last line if a crash left it without its newline (the run was in flight), so
+    that the next row starts a line of its own."""
+    size = os.lseek(fd, 0, os.SEEK_END)
+    if size == 0 or os.pread(fd, 1, size - 1) == b"\n":
+        return
+    tail = os.pread(fd, min(size, 1 << 20), max(0, size - (1 << 20)))
+    keep = size - len(tail) + tail.rfind(b"\n") + 1 if b"\n" in tail else 0
+    os.ftruncate(fd, keep)
 
 
 def _json_row(row: Mapping[str, Any]) -> dict[str, Any]:
