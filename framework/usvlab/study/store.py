@@ -316,11 +316,6 @@ class ResultStore:
         """The stored row of the run with run key ``key`` (:func:`run_key`)."""
         return self._rows.get(key)
 
-    def current_row(self, ident: tuple[str, str, str]) -> dict[str, Any] | None:
-        """The current row of identity ``(scenario, variant, seed)``, if any."""
-        key = self._current.get(ident)
-        return None if key is None else self._rows[key]
-
     def done(self) -> set[str]:
         """Run keys of the current runs that finished well (a resumed batch skips them; failed runs run again)."""
         return {k for k in self._current.values() if self._rows[k].get("status") == "ok"}
