@@ -1,0 +1,344 @@
+"""A Gymnasium environment over :class:`usvlab.Simulation`: ``usvlab/Encounter-v0`` (needs ``pip install 'usvlab[rl]'``).
+
+The agent replaces the avoidance policy; the scenario's guidance law and controller stay in the
+loop.  At every sample ``T`` (the scenario's ``dt``) the action becomes an
+:class:`usvlab.AvoidanceDecision` handed to :meth:`usvlab.Simulation.step`::
+
+    import gymnasium, usvlab.app.gym
+    env = gymnasium.make("usvlab/Encounter-v0", scenario="paper/head_on")
+    obs, info = env.reset(seed=1)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+``scenario`` is a scenario file or a bundled template name (``paper/head_on``); a suite (a folder
+of scenario files, or a suite manifest: one scenario drawn at each reset); or a generator spec
+``{"generate": KIND, "params": {...}}`` (at each reset, the first scenario of generator ``KIND``
+seeded with the episode's seed).  The episode's seed is drawn from the environment's
+``np_random``, so ``reset(seed=s)`` gives the same scenario and the same episode every time.
+
+Every scenario runs with the avoidance policy ``avoidance`` (default
+:data:`usvlab.contract.defaults.NO_AVOIDANCE`, the guidance passed through; ``None`` keeps the
+scenario's).  The decisions are made in the policy's first non-passive mode; the no-avoidance
+policy has only its passive mode ``path_following``, so with it the agent's decisions are recorded
+in that mode (``avoiding`` stays false in the trajectory table).
+
+**Action** ``Box(-1, 1, (2,))``: ``a[0]`` is the course offset, ``a[0] * course_window`` (default
+90 deg) added to the guidance's heading ``psi_d``; ``a[1]`` the speed, ``(a[1] + 1) / 2 * u_max``
+with ``u_max`` = ``max_speed`` (default ``None``: 1.5 x the scenario's cruise speed).  The
+guidance's command is the law's ``guide()`` at the present state (its active leg as of the last
+sample).
+
+**Observation** ``Box(-1, 1)`` float32, every entry divided by its scale and clipped to [-1, 1]:
+
+======================================  ===============================================
+own surge ``u``, sway ``v``              ``u_max`` (m/s)
+own yaw rate ``r``                       ``yaw_rate_scale`` (default 0.5 rad/s)
+cross-track error ``e``                  ``distance_scale`` (default 1000 m)
+heading error ``wrap(psi_p - psi)``      pi (``psi_p`` the command's path angle; its heading if none)
+distance to the goal (last waypoint)     ``distance_scale``
+per obstacle slot (``k`` nearest, by distance, default 4):
+relative position, body frame (x fwd, y stbd)   ``distance_scale``
+relative velocity, body frame            ``2 u_max``
+distance                                 ``distance_scale``
+presence mask                            1 (an absent slot is all zero)
+======================================  ===============================================
+
+``observation_mode="dict"`` gives ``Dict(own=Box(6), obstacles=Box((k, 6)))`` with the same entries.
+
+**Reward** (:class:`RewardWeights`): ``progress`` x the distance made good along the active leg
+this step / the route's length; minus ``collision`` once on a collision (a distance below the sum
+of the hull half-lengths, as the metric ``collision``); minus ``d_min`` x ``max(0, 1 - d / d_min)``
+x ``T`` for the nearest obstacle; minus ``cross_track`` x ``min(1, |e| / distance_scale)`` x ``T``.
+The COLREG terms of a learning method's reward (rule 8, 13-17 duties) are not here yet.
+
+``terminated``: the goal reached (the guidance's last waypoint) or a collision; ``truncated``: the
+scenario's duration reached.  ``info``: ``time`` (s), ``min_distance`` so far (m, ``inf`` with no
+traffic), ``mode``, ``collision``, ``goal_reached``, ``scenario`` (its name).
+
+``render_mode="rgb_array"``: the chart of :func:`usvlab.sim.animation.render_frame` at the present
+step as an ``(H, W, 3)`` uint8 array (blank before the first step).  ``"human"`` is not offered (the
+environment is meant for headless training; show the arrays yourself).
+
+The environment is registered by :func:`register_envs`, called on import of this module and named
+as the entry point ``usvlab`` of the group ``gymnasium.envs`` (read by Gymnasium before 1.0;
+Gymnasium 1.x loads no plugins, so import ``usvlab.app.gym`` first, or make
+``"usvlab.app.gym:usvlab/Encounter-v0"``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..contract.components import AvoidanceDecision
+from ..contract.defaults import NO_AVOIDANCE
+from ..contract.errors import UsvlabError
+from ..contract.kinematics import wrap_angle
+from ..sim.animation import DPI, FIGSIZE, render_frame
+from ..sim.config import MAX_SEED, Scenario, load_scenario, read_config_file
+from ..sim.registry import Registry, default_registry
+from ..sim.simulation import Simulation
+from ..sim.templates import list_templates
+from ..study.suite import expand, generated, is_manifest
+
+__all__ = ["ENV_ID", "EncounterEnv", "RewardWeights", "register_envs"]
+
+ENV_ID = "usvlab/Encounter-v0"
+OWN_FEATURES = 6
+OBSTACLE_FEATURES = 6
+#: ``max_speed`` ``None``: this times the scenario's cruise speed.
+SPEED_FACTOR = 1.5
+
+
+def register_envs() -> None:
+    """Register :data:`ENV_ID` with Gymnasium (the ``gymnasium.envs`` entry point; once only)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="usvlab.app.gym:EncounterEnv")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """The weights of the reward's terms (see the module docstring)."""
+
+    progress: float = 1.0
+    collision: float = 10.0
+    d_min: float = 1.0
+    cross_track: float = 0.1
+
+
+class _Source:
+    """Where an episode's scenario comes from: one scenario, a suite, or a generator."""
+
+    def __init__(self, scenario: Any, avoidance: str | None, registry: Registry) -> None:
+        self.registry, self.avoidance = registry, avoidance
+        self.fixed: list[Scenario] = []
+        self.generator: tuple[str, dict[str, Any]] | None = None
+        if isinstance(scenario, Scenario):
+            self.fixed = [self._policy(scenario)]
+        elif isinstance(scenario, dict):
+            if set(scenario) - {"generate", "params"} or not isinstance(scenario.get("generate"), str):
+                raise UsvlabError(f"a generator spec is {{'generate': KIND, 'params': {{...}}}}, not {scenario!r}")
+            self.generator = (scenario["generate"], dict(scenario.get("params") or {}))
+            next(iter(generated(self.generator[0], 1, 0, self.generator[1], registry)))  # checked now
+        elif isinstance(scenario, str | Path):
+            path = list_templates().get(str(scenario), Path(scenario))
+            if path.is_dir() or (path.is_file() and is_manifest(read_config_file(path))):
+                self.fixed = [self._policy(sc) for _, sc in expand([path], registry)]
+            else:
+                self.fixed = [self._policy(load_scenario(path, registry=registry))]
+        else:
+            raise UsvlabError(f"scenario must be a file, template, suite folder or generator spec, not {scenario!r}")
+
+    def _policy(self, scenario: Scenario) -> Scenario:
+        if self.avoidance is None or scenario.component("avoidance").kind == self.avoidance:
+            return scenario
+        return scenario.with_component("avoidance", self.avoidance, registry=self.registry)
+
+    def draw(self, rng: np.random.Generator, seed: int) -> Scenario:
+        """The episode's scenario."""
+        if self.generator is not None:
+            kind, params = self.generator
+            return self._policy(next(iter(generated(kind, 1, seed, params, self.registry))))
+        return self.fixed[int(rng.integers(len(self.fixed)))] if len(self.fixed) > 1 else self.fixed[0]
+
+
+class EncounterEnv(gym.Env[Any, np.ndarray]):
+    """``usvlab/Encounter-v0``: one own ship among traffic, steered by course offset and speed (module docstring).
+
+    Parameters
+    ----------
+    scenario
+        A scenario file or template name, a suite folder or manifest, a generator spec, or a :class:`usvlab.Scenario`.
+    k
+        Obstacle slots of the observation (the ``k`` nearest).
+    observation_mode
+        ``"box"`` (flat) or ``"dict"``.
+    course_window
+        Largest course offset (rad) of the action.
+    max_speed
+        ``u_max`` (m/s) of the action and the speed scale; ``None``: 1.5 x the scenario's cruise speed.
+    distance_scale, yaw_rate_scale
+        Scales of the observation (m, rad/s).
+    reward
+        The reward's weights.
+    avoidance
+        The policy kind the scenarios run with (its modes are the decisions'); ``None``: the scenario's.
+    render_mode
+        ``None`` or ``"rgb_array"``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012 (Gymnasium's class attribute)
+
+    def __init__(
+        self,
+        scenario: Any = "paper/head_on",
+        *,
+        k: int = 4,
+        observation_mode: str = "box",
+        course_window: float = math.radians(90.0),
+        max_speed: float | None = None,
+        distance_scale: float = 1000.0,
+        yaw_rate_scale: float = 0.5,
+        reward: RewardWeights | None = None,
+        avoidance: str | None = NO_AVOIDANCE,
+        render_mode: str | None = None,
+        registry: Registry | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise UsvlabError(f"render_mode {render_mode!r} is not offered: use None or 'rgb_array'")
+        if observation_mode not in ("box", "dict"):
+            raise UsvlabError(f"observation_mode must be 'box' or 'dict', not {observation_mode!r}")
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise UsvlabError(f"k must be an integer >= 0, not {k!r}")
+        self.registry = default_registry() if registry is None else registry
+        self.source = _Source(scenario, avoidance, self.registry)
+        self.k, self.observation_mode, self.render_mode = k, observation_mode, render_mode
+        self.course_window, self.max_speed = float(course_window), max_speed
+        self.distance_scale, self.yaw_rate_scale = float(distance_scale), float(yaw_rate_scale)
+        self.weights = reward or RewardWeights()
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        own = spaces.Box(-1.0, 1.0, (OWN_FEATURES,), dtype=np.float32)
+        obs = spaces.Box(-1.0, 1.0, (k, OBSTACLE_FEATURES), dtype=np.float32)
+        if observation_mode == "dict":
+            self.observation_space: spaces.Space[Any] = spaces.Dict({"own": own, "obstacles": obs})
+        else:
+            self.observation_space = spaces.Box(-1.0, 1.0, (OWN_FEATURES + k * OBSTACLE_FEATURES,), dtype=np.float32)
+        self.sim: Simulation | None = None
+        self.scenario: Scenario | None = None
+
+    # -- episodes ----------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start an episode; the same ``seed`` gives the same scenario and episode."""
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(0, MAX_SEED))
+        sc = self.source.draw(self.np_random, episode_seed)
+        self.scenario, self.sim = sc, Simulation(sc, self.registry)
+        self.sim.reset(episode_seed)
+        policy = self.sim.vessel.avoidance
+        passive = type(policy).passive_modes
+        self.mode = next((m for m in self.sim.modes if m not in passive), self.sim.modes[0])
+        self.u_max = float(self.max_speed or SPEED_FACTOR * float(sc.own_ship.cruise_speed or sc.own_ship.speed))
+        route = np.asarray(sc.own_ship.waypoints, dtype=float)
+        self.goal = route[-1]
+        self.route_length = max(float(np.sum(np.hypot(*np.diff(route, axis=0).T))), 1e-9)
+        self.hull = np.array([0.5 * (sc.own_ship.length + o.length) for o in sc.obstacles])
+        self.min_distance, self.collided = math.inf, False
+        self._check_contact()
+        return self._observation(), self._info()
+
+    def _command(self) -> tuple[float, float, float]:
+        """The guidance's heading, path angle (its heading if none) and cross-track error at the present state."""
+        assert self.sim is not None
+        eta, nu = self.sim.own_state
+        cmd = self.sim.vessel.guidance.guide(self.sim.time, eta[None, :], nu[None, :])
+        psi_p = float(cmd.heading[0]) if cmd.path_angle is None else float(cmd.path_angle[0])
+        return float(cmd.heading[0]), psi_p, float(cmd.cross_track_error[0])
+
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """One sample: the action as a decision, the step, the reward."""
+        sim = self.sim
+        if sim is None or sim.done:
+            raise UsvlabError("the episode is over (or has not started): call reset()")
+        a = np.clip(np.asarray(action, dtype=float).reshape(2), -1.0, 1.0)
+        heading, psi_p, _ = self._command()
+        decision = AvoidanceDecision(
+            speed=(a[1] + 1.0) / 2.0 * self.u_max, heading=wrap_angle(heading + a[0] * self.course_window), mode=self.mode
+        )
+        before = np.array(sim.own_state[0][:2])
+        sim.step(decision)
+        moved = np.array(sim.own_state[0][:2]) - before
+        w, dt = self.weights, sim.scenario.dt
+        reward = w.progress * float(moved[0] * math.cos(psi_p) + moved[1] * math.sin(psi_p)) / self.route_length
+        nearest = self._check_contact()
+        if nearest < math.inf:
+            reward -= w.d_min * max(0.0, 1.0 - nearest / sim.scenario.d_min) * dt
+        reward -= w.cross_track * min(1.0, abs(self._command()[2]) / self.distance_scale) * dt
+        goal = bool(sim.vessel.guidance.finished)
+        if self.collided:
+            reward -= w.collision
+        terminated = goal or self.collided
+        truncated = sim.done and not terminated
+        return self._observation(), float(reward), terminated, truncated, self._info()
+
+    def _check_contact(self) -> float:
+        """The nearest obstacle's distance (m, ``inf`` with none); notes the minimum and a collision."""
+        assert self.sim is not None
+        pos = self.sim.obstacles.position
+        if len(pos) == 0:
+            return math.inf
+        d = np.hypot(*(pos - self.sim.own_state[0][:2]).T)
+        self.collided = self.collided or bool(np.any(d < self.hull))
+        nearest = float(d.min())
+        self.min_distance = min(self.min_distance, nearest)
+        return nearest
+
+    # -- what the agent sees -----------------------------------------------------------------
+    def _observation(self) -> Any:
+        assert self.sim is not None
+        eta, nu = self.sim.own_state
+        _, psi_p, e = self._command()
+        psi, c, s = float(eta[2]), math.cos(float(eta[2])), math.sin(float(eta[2]))
+        L, U = self.distance_scale, self.u_max
+        own = np.array(
+            [
+                nu[0] / U,
+                nu[1] / U,
+                nu[2] / self.yaw_rate_scale,
+                e / L,
+                wrap_angle(psi_p - psi) / math.pi,
+                math.hypot(*(self.goal - eta[:2])) / L,
+            ]
+        )
+        slots = np.zeros((self.k, OBSTACLE_FEATURES))
+        obstacles = self.sim.obstacles
+        if len(obstacles) and self.k:
+            rel = obstacles.position - eta[:2]
+            own_vel = np.array([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]])
+            vel = obstacles.velocity - own_vel
+            d = np.hypot(rel[:, 0], rel[:, 1])
+            order = np.argsort(d, kind="stable")[: self.k]
+            body = np.array([[c, s], [-s, c]])  # NED -> body (x forward, y starboard)
+            n = len(order)
+            slots[:n, 0:2] = rel[order] @ body.T / L
+            slots[:n, 2:4] = vel[order] @ body.T / (2.0 * U)
+            slots[:n, 4] = d[order] / L
+            slots[:n, 5] = 1.0
+        own32 = np.clip(own, -1.0, 1.0).astype(np.float32)
+        slots32 = np.clip(slots, -1.0, 1.0).astype(np.float32)
+        if self.observation_mode == "dict":
+            return {"own": own32, "obstacles": slots32}
+        return np.concatenate([own32, slots32.reshape(-1)])
+
+    def _info(self) -> dict[str, Any]:
+        assert self.sim is not None and self.scenario is not None
+        return {
+            "time": self.sim.time,
+            "min_distance": self.min_distance,
+            "mode": self.mode,
+            "collision": self.collided,
+            "goal_reached": bool(self.sim.vessel.guidance.finished),
+            "scenario": self.scenario.name,
+        }
+
+    def render(self) -> np.ndarray | None:
+        """The chart at the present step as an RGB array (``render_mode="rgb_array"``), else ``None``."""
+        if self.render_mode != "rgb_array":
+            return None
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=FIGSIZE, dpi=DPI)
+        canvas = FigureCanvasAgg(fig)
+        if self.sim is not None and self.sim.step_count:
+            df = self.sim.trajectory()
+            render_frame(self.sim.scenario, df, len(df) - 1, fig.add_subplot())
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+register_envs()
