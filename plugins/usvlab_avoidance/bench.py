@@ -58,10 +58,7 @@ def usvlab_benchmarks(registry: Registry, quick: bool, policy: Callable[[str, di
     """The figures of the module docstring."""
     min_time = 0.2 if quick else 1.0
 
-    def _policy(_: Registry, name: str, **params: Any) -> Any:
-        return policy(name, params)
-
-    pvo: Any = _policy(registry, "pvo")  # the built-in pvo: its grid is read below
+    pvo: Any = policy("pvo", {})  # the built-in pvo: its grid is read below
     ctx = pvo.context
     plant, ctl, fast = ctx.plant, ctx.controller, ctx.rollout
     eta0, nu0 = np.array([0.0, 0.0, 0.3]), np.array([4.0, 0.1, 0.02])
@@ -83,8 +80,8 @@ def usvlab_benchmarks(registry: Registry, quick: bool, policy: Callable[[str, di
         out["compiled_speedup"] = out["pvo_candidate_steps_per_s"] / out["pvo_reference_candidate_steps_per_s"]
 
     every_sample = {"decision": "every_sample", "handback": "immediate", "colreg_duties": "paper"}
-    searching = _policy(registry, "pvo", **every_sample)
-    pvo_ex = _policy(registry, "pvo", exhaustive_search=True, **every_sample)
+    searching = policy("pvo", every_sample)
+    pvo_ex = policy("pvo", {"exhaustive_search": True, **every_sample})
     rng = np.random.default_rng(1)
     own_eta, own_nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
     cmd = GuidanceCommand(np.array([4.0]), np.array([0.0]), np.zeros(1), np.zeros(1))

@@ -1,13 +1,7 @@
 """Benchmarks of the hot paths (``usvlab bench``); figures only, never asserted by tests.
 
-* ``pvo_candidate_steps_per_s``: the compiled closed-loop rollout on the
-  default PVO grid (17 speeds x 89 courses), one core;
-* ``pvo_reference_candidate_steps_per_s``: the numpy reference rollout
-  through the component batch interfaces, same inputs;
-* ``pvo_decision_ms``: one full PVO search (default grid, compiled kernels, searching at
-  every sample) with 1, 4, 16 and 64 obstacles on collision courses, median; with the
-  exhaustive search in ``pvo_decision_exhaustive_ms``; ``pvo_kept_decision_ms``: one step of
-  the default policy keeping a decision (the validity check that replaces the search);
+* the figures of every plugin's own hot paths (hook ``usvlab_benchmarks``; the built-in
+  avoidance plugin gives the PVO rollout and decision times, see ``usvlab_avoidance.bench``);
 * ``realtime_factor_multi_vessel``: simulated seconds per wall second of the
   whole closed loop with ``pvo`` on the Table 4 scenario (default settings);
   other policies in ``realtime_factor_multi_vessel_by_policy``;
@@ -29,12 +23,10 @@ import os
 import platform
 import statistics
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from ..contract.components import AvoidancePolicy
 from ..contract.defaults import DEFAULT_POLICIES, SUITE_GENERATOR
 from ..sim.config import load_scenario
 from ..sim.registry import Registry, default_registry
@@ -42,22 +34,6 @@ from ..sim.templates import template_path
 from ..sim.vessel import bound_policy
 from ..study.batch import default_workers
 from ..study.montecarlo import MonteCarloSpec, run_batch
-
-
-def _timeit(fn: Callable[[], Any], min_time: float, min_reps: int = 3) -> tuple[float, Any]:
-    """Median seconds per call over repetitions lasting at least ``min_time``."""
-    times: list[float] = []
-    out: Any = None
-    t_end = time.perf_counter() + min_time
-    while len(times) < min_reps or time.perf_counter() < t_end:
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
-def _policy(registry: Registry, name: str, **params: Any) -> AvoidancePolicy:
-    return bound_policy(registry, name, params)
 
 
 def batch_throughput(n_samples: int, registry: Registry) -> dict[str, float]:
