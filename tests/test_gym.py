@@ -97,7 +97,10 @@ def test_a_collision_course_ends_with_the_collision_penalty():
         if terminated or truncated:
             break
     assert terminated and info["collision"] and not info["goal_reached"]
-    assert r < -env.weights.collision + 0.5
+    collision = env.reward.params.collision
+    assert info["reward_terms"]["collision"] == -collision
+    assert r < -collision + 0.5
+    assert math.isclose(r, math.fsum(info["reward_terms"].values()))
     assert info["min_distance"] < 8.0
 
 

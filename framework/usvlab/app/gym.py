@@ -45,15 +45,16 @@ presence mask                            1 (an absent slot is all zero)
 
 ``observation_mode="dict"`` gives ``Dict(own=Box(6), obstacles=Box((k, 6)))`` with the same entries.
 
-**Reward** (:class:`RewardWeights`): ``progress`` x the distance made good along the active leg
-this step / the route's length; minus ``collision`` once on a collision (a distance below the sum
-of the hull half-lengths, as the metric ``collision``); minus ``d_min`` x ``max(0, 1 - d / d_min)``
-x ``T`` for the nearest obstacle; minus ``cross_track`` x ``min(1, |e| / distance_scale)`` x ``T``.
-The COLREG terms of a learning method's reward (rule 8, 13-17 duties) are not here yet.
+**Reward**: a component of the family ``reward`` (:mod:`usvlab.contract.learning`), chosen by
+``reward`` (a kind, default ``colreg``: progress along the path, collision, grounding, ``d_min`` and
+cross-track penalties, and the COLREG terms of rules 14, 15 and 17) with ``reward_params`` (its
+weights); ``usvlab list reward`` names the kinds and ``docs/components.md`` their parameters.  The
+step's terms are in ``info["reward_terms"]``.
 
-``terminated``: the goal reached (the guidance's last waypoint) or a collision; ``truncated``: the
-scenario's duration reached.  ``info``: ``time`` (s), ``min_distance`` so far (m, ``inf`` with no
-traffic), ``mode``, ``collision``, ``goal_reached``, ``scenario`` (its name).
+``terminated``: the goal reached (the guidance's last waypoint), a collision or a grounding;
+``truncated``: the scenario's duration reached.  ``info``: ``time`` (s), ``min_distance`` so far (m, ``inf`` with no
+traffic), ``mode``, ``collision``, ``grounded``, ``goal_reached``, ``scenario`` (its name), ``reward_terms``
+(after a step).
 
 ``render_mode="rgb_array"``: the chart of :func:`usvlab.sim.animation.render_frame` at the present
 step as an ``(H, W, 3)`` uint8 array (blank before the first step).  ``"human"`` is not offered (the
@@ -68,26 +69,28 @@ Gymnasium 1.x loads no plugins, so import ``usvlab.app.gym`` first, or make
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from pydantic import ValidationError
 
 from ..contract.components import AvoidanceDecision
-from ..contract.defaults import NO_AVOIDANCE
-from ..contract.errors import UsvlabError
+from ..contract.defaults import FAMILY_DEFAULTS, NO_AVOIDANCE
+from ..contract.errors import ConfigError, UsvlabError
+from ..contract.learning import Reward, RewardEpisode, RewardStep
 from ..contract.observation import OBSTACLE_FEATURES, OWN_FEATURES, SPEED_FACTOR, ObservationScales, decision_of, observe
 from ..sim.animation import DPI, FIGSIZE, render_frame
-from ..sim.config import MAX_SEED, Scenario, load_scenario, read_config_file
+from ..sim.config import MAX_SEED, Scenario, load_scenario, read_config_file, validation_problems
 from ..sim.registry import Registry, default_registry
 from ..sim.simulation import Simulation
 from ..sim.templates import list_templates
 from ..study.suite import expand, generated, is_manifest
 
-__all__ = ["ENV_ID", "EncounterEnv", "RewardWeights", "register_envs"]
+__all__ = ["ENV_ID", "EncounterEnv", "make_reward", "register_envs", "reward_episode"]
 
 ENV_ID = "usvlab/Encounter-v0"
 
@@ -98,14 +101,19 @@ def register_envs() -> None:
         gym.register(id=ENV_ID, entry_point="usvlab.app.gym:EncounterEnv")
 
 
-@dataclass(frozen=True)
-class RewardWeights:
-    """The weights of the reward's terms (see the module docstring)."""
+def make_reward(kind: str, params: Mapping[str, Any] | None, registry: Registry) -> Reward:
+    """The reward component ``kind`` with ``params`` (an unknown kind suggests close names, a bad weight names its field)."""
+    try:
+        return registry.build(Reward, kind, params)
+    except ValidationError as exc:
+        problems = "; ".join(f"{where}: {what}" for where, what in validation_problems(exc, registry.get("reward", kind).Params))
+        raise ConfigError(f"reward {kind!r}: {problems}") from None
 
-    progress: float = 1.0
-    collision: float = 10.0
-    d_min: float = 1.0
-    cross_track: float = 0.1
+
+def reward_episode(scenario: Scenario, u_max: float, yaw_rate_scale: float) -> RewardEpisode:
+    """What the reward knows of an episode of ``scenario``."""
+    route = np.asarray(scenario.own_ship.waypoints, dtype=float)
+    return RewardEpisode(route, float(scenario.d_min), float(scenario.dt), float(u_max), float(yaw_rate_scale))
 
 
 class _Source:
@@ -161,8 +169,8 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         ``u_max`` (m/s) of the action and the speed scale; ``None``: 1.5 x the scenario's cruise speed.
     distance_scale, yaw_rate_scale
         Scales of the observation (m, rad/s).
-    reward
-        The reward's weights.
+    reward, reward_params
+        The reward component's kind and its parameters (the weights).
     avoidance
         The policy kind the scenarios run with (its modes are the decisions'); ``None``: the scenario's.
     render_mode
@@ -181,7 +189,8 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         max_speed: float | None = None,
         distance_scale: float = 1000.0,
         yaw_rate_scale: float = 0.5,
-        reward: RewardWeights | None = None,
+        reward: str = FAMILY_DEFAULTS["reward"],
+        reward_params: Mapping[str, Any] | None = None,
         avoidance: str | None = NO_AVOIDANCE,
         render_mode: str | None = None,
         registry: Registry | None = None,
@@ -197,7 +206,8 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         self.k, self.observation_mode, self.render_mode = k, observation_mode, render_mode
         self.course_window, self.max_speed = float(course_window), max_speed
         self.distance_scale, self.yaw_rate_scale = float(distance_scale), float(yaw_rate_scale)
-        self.weights = reward or RewardWeights()
+        self.reward = make_reward(reward, reward_params, self.registry)
+        self.reward.reset(1)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         own = spaces.Box(-1.0, 1.0, (OWN_FEATURES,), dtype=np.float32)
         obs = spaces.Box(-1.0, 1.0, (k, OBSTACLE_FEATURES), dtype=np.float32)
@@ -225,7 +235,9 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         self.goal = route[-1]
         self.route_length = max(float(np.sum(np.hypot(*np.diff(route, axis=0).T))), 1e-9)
         self.hull = np.array([0.5 * (sc.own_ship.length + o.length) for o in sc.obstacles])
-        self.min_distance, self.collided = math.inf, False
+        self.min_distance, self.collided, self.grounded, self._had_collided = math.inf, False, False, False
+        self.reward.start([0], [reward_episode(sc, self.u_max, self.yaw_rate_scale)])
+        self.terms: dict[str, float] | None = None
         self._check_contact()
         return self._observation(), self._info()
 
@@ -245,19 +257,37 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         heading, psi_p, _ = self._command()
         speed, course = decision_of(self.scales, action, heading)
         decision = AvoidanceDecision(speed=speed, heading=course, mode=self.mode)
-        before = np.array(sim.own_state[0][:2])
+        eta0, nu0 = (np.array(a) for a in sim.own_state)
         sim.step(decision)
-        moved = np.array(sim.own_state[0][:2]) - before
-        w, dt = self.weights, sim.scenario.dt
-        reward = w.progress * float(moved[0] * math.cos(psi_p) + moved[1] * math.sin(psi_p)) / self.route_length
-        nearest = self._check_contact()
-        if nearest < math.inf:
-            reward -= w.d_min * max(0.0, 1.0 - nearest / sim.scenario.d_min) * dt
-        reward -= w.cross_track * min(1.0, abs(self._command()[2]) / self.distance_scale) * dt
+        eta, nu = (np.array(a) for a in sim.own_state)
+        moved = eta[:2] - eta0[:2]
+        self._check_contact()
+        self.grounded = sim.grounded
         goal = bool(sim.vessel.guidance.finished)
-        if self.collided:
-            reward -= w.collision
-        terminated = goal or self.collided
+        obstacles = sim.obstacles
+        m = len(obstacles)
+        step = RewardStep(
+            dt=sim.scenario.dt,
+            eta=eta[None, :],
+            nu=nu[None, :],
+            eta_before=eta0[None, :],
+            nu_before=nu0[None, :],
+            velocity=np.array(sim.vessel.velocity)[None, :],
+            progress=np.array([(moved[0] * math.cos(psi_p) + moved[1] * math.sin(psi_p)) / self.route_length]),
+            cross_track=np.array([self._command()[2]]),
+            obstacle_position=np.array(obstacles.position).reshape(1, m, 2),
+            obstacle_velocity=np.array(obstacles.velocity).reshape(1, m, 2),
+            present=np.ones((1, m), dtype=bool),
+            contact=self.hull[None, :],
+            d_min=np.array([sim.scenario.d_min]),
+            collided=np.array([self.collided and not self._had_collided]),
+            grounded=np.array([self.grounded]),
+            goal=np.array([goal]),
+        )
+        self._had_collided = self.collided
+        self.terms = {name: float(v[0]) for name, v in self.reward.terms(step).items()}
+        reward = math.fsum(self.terms.values())
+        terminated = goal or self.collided or self.grounded
         truncated = sim.done and not terminated
         return self._observation(), float(reward), terminated, truncated, self._info()
 
@@ -285,14 +315,18 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
 
     def _info(self) -> dict[str, Any]:
         assert self.sim is not None and self.scenario is not None
-        return {
+        info: dict[str, Any] = {
             "time": self.sim.time,
             "min_distance": self.min_distance,
             "mode": self.mode,
             "collision": self.collided,
+            "grounded": self.grounded,
             "goal_reached": bool(self.sim.vessel.guidance.finished),
             "scenario": self.scenario.name,
         }
+        if self.terms is not None:
+            info["reward_terms"] = dict(self.terms)
+        return info
 
     def render(self) -> np.ndarray | None:
         """The chart at the present step as an RGB array (``render_mode="rgb_array"``), else ``None``."""

@@ -19,6 +19,7 @@ FAMILY_DEFAULTS: dict[str, str] = {
     "metric": "core",
     "generator": "colreg",
     "executor": "local",
+    "reward": "colreg",
 }
 #: The avoidance policy that passes the guidance through (the baseline run of the efficiency metrics).
 NO_AVOIDANCE = "none"

@@ -10,7 +10,8 @@ adding a family is one record here and its registration hook in :mod:`usvlab.con
 number (``components.disturbances``: a list, empty by default).
 
 :data:`TOOLS` declares, the same way, the families that are not parts of a scenario's vessel
-(metrics, scenario generators, batch executors; see :mod:`usvlab.contract.extensions`); the registry
+(metrics, scenario generators, batch executors, see :mod:`usvlab.contract.extensions`; the rewards of
+the learning environments, :mod:`usvlab.contract.learning`); the registry
 loads :data:`ALL_FAMILIES`.
 """
 
@@ -24,6 +25,7 @@ from .components import AvoidancePolicy, Component, Controller, GuidanceLaw, Pla
 from .defaults import FAMILY_DEFAULTS
 from .environment import Disturbance
 from .extensions import Executor, Metric, ScenarioGenerator
+from .learning import Reward
 
 
 @dataclass(frozen=True)
@@ -123,7 +125,7 @@ WORLD: dict[str, Family] = {
 #: The scenario field (under ``components``) that lists the members of each :data:`WORLD` family.
 WORLD_FIELDS: dict[str, str] = {"disturbance": "disturbances"}
 
-#: The evaluation families: chosen on the command line, not in a scenario.
+#: The evaluation and learning families: chosen on the command line or by an environment, not in a scenario.
 TOOLS: dict[str, Family] = {
     f.name: f
     for f in (
@@ -150,6 +152,14 @@ TOOLS: dict[str, Family] = {
             FAMILY_DEFAULTS["executor"],
             "where a batch's runs are computed",
             "",
+        ),
+        Family(
+            "reward",
+            Reward,
+            hookspecs.usvlab_register_rewards,
+            FAMILY_DEFAULTS["reward"],
+            "the reward of the learning environments",
+            "check_reward",
         ),
     )
 }

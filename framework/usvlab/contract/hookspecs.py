@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .components import AvoidancePolicy, ClosedLoopRollout, Controller, GuidanceLaw, PlantModel, TrafficModel
     from .environment import Disturbance
     from .extensions import Executor, Metric, ScenarioGenerator
+    from .learning import Reward
 
 PROJECT = "usvlab"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -102,6 +103,14 @@ def usvlab_register_generators(register: Callable[[type[ScenarioGenerator]], Non
 @hookspec
 def usvlab_register_executors(register: Callable[[type[Executor]], None]) -> None:
     """Register batch executors (``usvlab batch --executor``), subclasses of :class:`usvlab.Executor`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_rewards(register: Callable[[type[Reward]], None]) -> None:
+    """Register the rewards of the learning environments, subclasses of :class:`usvlab.contract.learning.Reward`.
 
     Called once when a registry is built.
     """

@@ -460,6 +460,11 @@ class Simulation:
         return self._done
 
     @property
+    def grounded(self) -> bool:
+        """The own ship's hull touched land in this episode (which ended there)."""
+        return self._episode is not None and self._episode.grounded is not None
+
+    @property
     def step_count(self) -> int:
         """Steps run in this episode (rows of :meth:`result`'s trajectory)."""
         return 0 if self._episode is None else self._episode.rec.n
