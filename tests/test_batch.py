@@ -135,6 +135,9 @@ def test_bench_command_prints_its_figures(usvlab_cmd, tmp_path):
     assert set(world) == {"calm", "ignore", "true", "estimated", "ignore_ratio", "true_ratio", "estimated_ratio"}
     assert all(v > 0 for v in world.values())
     assert figures["grid_candidates"] == 17 * 89  # [0, 8] m/s every 0.5, psi +- 1.57 rad every 2 deg
+    envs = figures["vector_env"]
+    assert all(envs[k] > 0 for k in ("native_1_env_steps_per_s", "native_64_envs_steps_per_s", "sync_64_envs_steps_per_s"))
+    assert envs["native_64_speedup_over_sync"] == envs["native_64_envs_steps_per_s"] / envs["sync_64_envs_steps_per_s"]
 
 
 @pytest.mark.slow

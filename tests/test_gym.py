@@ -170,3 +170,25 @@ def test_the_scenarios_duration_truncates_and_a_suite_folder_is_drawn_from():
     suite = usvgym.EncounterEnv(str(template_path("paper/head_on").parent))
     names = {suite.reset(seed=s)[1]["scenario"] for s in range(8)}
     assert len(names) > 1 and names <= {"head_on", "overtaking", "crossing", "multi_vessel"}
+
+
+def test_a_bad_reward_names_the_field_and_an_unknown_kind_suggests_close_names():
+    from usvlab.contract.errors import ConfigError, UnknownComponentError
+
+    with pytest.raises(ConfigError, match=r"reward_params\.collision: Input should be greater than or equal to 0"):
+        usvgym.EncounterEnv("paper/head_on", reward="colreg", reward_params={"collision": -1})
+    with pytest.raises(UnknownComponentError, match="Did you mean 'colreg'"):
+        usvgym.EncounterEnv("paper/head_on", reward="colrge")
+
+
+def test_the_path_reward_has_no_colreg_terms_and_its_weights_apply():
+    env = usvgym.EncounterEnv("paper/head_on", reward="path", reward_params={"progress": 2.0})
+    env.reset(seed=0)
+    a = _cruise_action(env)
+    total = 0.0
+    for _ in range(100):
+        _, _, _, _, info = env.step(a)
+        total += info["reward_terms"]["progress"]
+    assert set(info["reward_terms"]) == {"progress", "collision", "grounding", "d_min", "cross_track"}
+    # 100 samples at about 4 m/s along a 200 m route, weighted 2: close to 2 * 40 m / 200 m
+    assert 0.3 < total < 0.45

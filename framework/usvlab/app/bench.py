@@ -14,6 +14,10 @@
   (every metric plugin, the result store, no run outputs kept) on 1 and 2 workers, their ratio
   ``batch_scaling_2_workers``, and ``store_overhead_ms_per_run`` (time spent writing the
   results table per run);
+* ``vector_env`` (with Gymnasium installed, ``usvlab[rl]``): environment steps per second of
+  ``usvlab/Encounter-v0`` on generated COLREG encounters with 4 targets each, for the native vector
+  environment of 1 and of 64 sub-environments and for ``SyncVectorEnv`` of the same 64, and the
+  native 64's speed-up over it;
 * with ``--large N`` (``make bench-large``): ``large_batch``, the wall time of an N-scenario suite
   with ``pvo``, ``vo`` and ``sbg_srf`` on every core.
 """
@@ -118,6 +122,41 @@ def world_realtime(scenario: Scenario, policy: str, repeats: int, registry: Regi
     return out
 
 
+def env_steps_per_s(envs: Any, steps: int) -> float:
+    """Environment steps per wall second of a vector environment under a fixed action (resets included)."""
+    n = envs.num_envs
+    action = np.tile(np.array([0.05, 0.2], dtype=np.float32), (n, 1))
+    envs.reset(seed=0)
+    envs.step(action)  # warm-up: compiled kernels, the first observation
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        envs.step(action)
+    return n * steps / (time.perf_counter() - t0)
+
+
+def vector_env(quick: bool, registry: Registry) -> dict[str, float] | None:
+    """The ``vector_env`` figures (module docstring); ``None`` without Gymnasium."""
+    try:
+        import gymnasium
+
+        from .gym import EncounterEnv
+        from .gym_vector import EncounterVectorEnv
+    except ImportError:
+        return None
+    spec = {"generate": SUITE_GENERATOR, "params": {"targets": [4, 4]}}
+    steps = 100 if quick else 1000
+    one = env_steps_per_s(EncounterVectorEnv(1, spec, registry=registry), steps)
+    native = env_steps_per_s(EncounterVectorEnv(64, spec, registry=registry), steps // 4)
+    sync = gymnasium.vector.SyncVectorEnv([functools.partial(EncounterEnv, spec, registry=registry) for _ in range(64)])
+    synced = env_steps_per_s(sync, max(steps // 20, 5))
+    return {
+        "native_1_env_steps_per_s": one,
+        "native_64_envs_steps_per_s": native,
+        "sync_64_envs_steps_per_s": synced,
+        "native_64_speedup_over_sync": native / synced,
+    }
+
+
 def run_benchmarks(quick: bool = False, registry: Registry | None = None, large: int = 0) -> dict[str, Any]:
     """Measure and return the figures described in the module docstring."""
     registry = registry or default_registry()
@@ -144,6 +183,9 @@ def run_benchmarks(quick: bool = False, registry: Registry | None = None, large:
     out["realtime_factor_multi_vessel"] = rtf[first]
     out["realtime_factor_multi_vessel_by_policy"] = rtf
     out["realtime_factor_world"] = world_realtime(table4, first, 1 if quick else 3, registry)
+    envs = vector_env(quick, registry)
+    if envs is not None:
+        out["vector_env"] = envs
     out["batch"] = batch_throughput(4 if quick else 16, registry)
     n_suite = 10 if quick else 100
     suite_batch(2, (first,), 1, registry)  # warm-up: compiled kernels and caches

@@ -90,7 +90,7 @@ from ..sim.simulation import Simulation
 from ..sim.templates import list_templates
 from ..study.suite import expand, generated, is_manifest
 
-__all__ = ["ENV_ID", "EncounterEnv", "make_reward", "register_envs", "reward_episode"]
+__all__ = ["ENV_ID", "EncounterEnv", "make_reward", "register_envs", "reward_episode", "spaces_of"]
 
 ENV_ID = "usvlab/Encounter-v0"
 
@@ -98,7 +98,23 @@ ENV_ID = "usvlab/Encounter-v0"
 def register_envs() -> None:
     """Register :data:`ENV_ID` with Gymnasium (the ``gymnasium.envs`` entry point; once only)."""
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="usvlab.app.gym:EncounterEnv")
+        gym.register(
+            id=ENV_ID, entry_point="usvlab.app.gym:EncounterEnv", vector_entry_point="usvlab.app.gym_vector:EncounterVectorEnv"
+        )
+
+
+def spaces_of(k: int, observation_mode: str) -> tuple[spaces.Space[Any], spaces.Box]:
+    """The observation and action spaces of one own ship with ``k`` obstacle slots (module docstring)."""
+    if observation_mode not in ("box", "dict"):
+        raise UsvlabError(f"observation_mode must be 'box' or 'dict', not {observation_mode!r}")
+    if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+        raise UsvlabError(f"k must be an integer >= 0, not {k!r}")
+    action = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+    own = spaces.Box(-1.0, 1.0, (OWN_FEATURES,), dtype=np.float32)
+    obs = spaces.Box(-1.0, 1.0, (k, OBSTACLE_FEATURES), dtype=np.float32)
+    if observation_mode == "dict":
+        return spaces.Dict({"own": own, "obstacles": obs}), action
+    return spaces.Box(-1.0, 1.0, (OWN_FEATURES + k * OBSTACLE_FEATURES,), dtype=np.float32), action
 
 
 def make_reward(kind: str, params: Mapping[str, Any] | None, registry: Registry) -> Reward:
@@ -106,8 +122,8 @@ def make_reward(kind: str, params: Mapping[str, Any] | None, registry: Registry)
     try:
         return registry.build(Reward, kind, params)
     except ValidationError as exc:
-        problems = "; ".join(f"{where}: {what}" for where, what in validation_problems(exc, registry.get("reward", kind).Params))
-        raise ConfigError(f"reward {kind!r}: {problems}") from None
+        problems = validation_problems(exc, registry.get("reward", kind).Params, ("reward_params",))
+        raise ConfigError(f"the reward {kind!r}", problems) from None
 
 
 def reward_episode(scenario: Scenario, u_max: float, yaw_rate_scale: float) -> RewardEpisode:
@@ -197,10 +213,7 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise UsvlabError(f"render_mode {render_mode!r} is not offered: use None or 'rgb_array'")
-        if observation_mode not in ("box", "dict"):
-            raise UsvlabError(f"observation_mode must be 'box' or 'dict', not {observation_mode!r}")
-        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
-            raise UsvlabError(f"k must be an integer >= 0, not {k!r}")
+        self.observation_space, self.action_space = spaces_of(k, observation_mode)
         self.registry = default_registry() if registry is None else registry
         self.source = _Source(scenario, avoidance, self.registry)
         self.k, self.observation_mode, self.render_mode = k, observation_mode, render_mode
@@ -208,13 +221,6 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         self.distance_scale, self.yaw_rate_scale = float(distance_scale), float(yaw_rate_scale)
         self.reward = make_reward(reward, reward_params, self.registry)
         self.reward.reset(1)
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
-        own = spaces.Box(-1.0, 1.0, (OWN_FEATURES,), dtype=np.float32)
-        obs = spaces.Box(-1.0, 1.0, (k, OBSTACLE_FEATURES), dtype=np.float32)
-        if observation_mode == "dict":
-            self.observation_space: spaces.Space[Any] = spaces.Dict({"own": own, "obstacles": obs})
-        else:
-            self.observation_space = spaces.Box(-1.0, 1.0, (OWN_FEATURES + k * OBSTACLE_FEATURES,), dtype=np.float32)
         self.sim: Simulation | None = None
         self.scenario: Scenario | None = None
 

@@ -101,14 +101,17 @@ def observe_rows(
     position: Array,
     velocity: Array,
     present: NDArray[np.bool_],
+    u_max: Array | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """:func:`observe` for ``n`` rows at once: poses and velocities ``(n, 3)``, ``psi_p`` and ``e`` ``(n,)``, goals
     ``(n, 2)``, the obstacles' positions and velocities ``(n, m, 2)`` with ``present`` ``(n, m)`` marking the
-    occupied slots; returns ``own`` ``(n, 6)`` and the slots ``(n, k, 6)`` (the ``k`` nearest present obstacles)."""
+    occupied slots; returns ``own`` ``(n, 6)`` and the slots ``(n, k, 6)`` (the ``k`` nearest present obstacles).
+    ``u_max`` ``(n,)``: each row's speed scale instead of ``scales.u_max``."""
     n, k = eta.shape[0], scales.k
     psi = eta[:, 2]
     c, s = np.cos(psi), np.sin(psi)
-    L, U = scales.distance_scale, scales.u_max
+    L = scales.distance_scale
+    U: Array | float = scales.u_max if u_max is None else np.asarray(u_max, dtype=float)
     to_goal = goal - eta[:, :2]
     own = np.empty((n, OWN_FEATURES))
     own[:, 0] = nu[:, 0] / U
@@ -135,8 +138,9 @@ def observe_rows(
         rn, re, dn, de, cc, ss = take(rel[..., 0]), take(rel[..., 1]), take(vn), take(ve), c[:, None], s[:, None]
         slots[:, :kk, 0] = (cc * rn + ss * re) / L * here  # NED -> body (x forward, y starboard)
         slots[:, :kk, 1] = (-ss * rn + cc * re) / L * here
-        slots[:, :kk, 2] = (cc * dn + ss * de) / (2.0 * U) * here
-        slots[:, :kk, 3] = (-ss * dn + cc * de) / (2.0 * U) * here
+        U2 = 2.0 * (U[:, None] if isinstance(U, np.ndarray) else U)
+        slots[:, :kk, 2] = (cc * dn + ss * de) / U2 * here
+        slots[:, :kk, 3] = (-ss * dn + cc * de) / U2 * here
         slots[:, :kk, 4] = np.where(here > 0, take(d), 0.0) / L
         slots[:, :kk, 5] = here
     return np.clip(own, -1.0, 1.0).astype(np.float32), np.clip(slots, -1.0, 1.0).astype(np.float32)

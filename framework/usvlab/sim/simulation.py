@@ -460,6 +460,11 @@ class Simulation:
         return self._done
 
     @property
+    def chart(self) -> Chart:
+        """The static obstacles (land) of this episode; empty in open water."""
+        return self._live().chart
+
+    @property
     def grounded(self) -> bool:
         """The own ship's hull touched land in this episode (which ended there)."""
         return self._episode is not None and self._episode.grounded is not None
