@@ -124,7 +124,27 @@ def test_rgb_array_rendering_draws_the_chart():
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert (frame < 250).any()  # something is drawn
     with pytest.raises(Exception, match="not offered"):
-        usvgym.EncounterEnv("paper/head_on", render_mode="human")
+        usvgym.EncounterEnv("paper/head_on", render_mode="ansi")
+
+
+def test_human_rendering_draws_the_chart_in_a_window_at_every_step(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")  # no screen here: the window is a figure that is drawn, not shown
+    import matplotlib.pyplot as plt
+
+    monkeypatch.setitem(usvgym.EncounterEnv.metadata, "render_fps", 1000)
+    env = usvgym.EncounterEnv("paper/head_on", render_mode="human")
+    env.reset(seed=0)
+    window = env._window
+    assert window is not None and plt.fignum_exists(window.number)
+    assert not window.axes[0].lines  # nothing to draw before the first step
+    env.step(env.action_space.sample())
+    env.step(env.action_space.sample())
+    assert env._window is window and window.axes[0].lines  # the chart, redrawn in the same window
+    assert env.render() is None
+    env.close()
+    assert not plt.fignum_exists(window.number)
 
 
 def test_a_vector_of_three_environments_steps():

@@ -57,8 +57,9 @@ traffic), ``mode``, ``collision``, ``grounded``, ``goal_reached``, ``scenario`` 
 (after a step).
 
 ``render_mode="rgb_array"``: the chart of :func:`usvlab.sim.animation.render_frame` at the present
-step as an ``(H, W, 3)`` uint8 array (blank before the first step).  ``"human"`` is not offered (the
-environment is meant for headless training; show the arrays yourself).
+step as an ``(H, W, 3)`` uint8 array (blank before the first step).  ``"human"``: the same chart in a
+matplotlib window, redrawn at every reset and step and paced at ``metadata["render_fps"]`` (10 frames
+a second; with a non-interactive backend such as Agg it only waits).
 
 The environment is registered by :func:`register_envs`, called on import of this module and named
 as the entry point ``usvlab`` of the group ``gymnasium.envs`` (read by Gymnasium before 1.0;
@@ -193,7 +194,7 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         ``None`` or ``"rgb_array"``.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012 (Gymnasium's class attribute)
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # noqa: RUF012 (Gymnasium's class attribute)
 
     def __init__(
         self,
@@ -212,7 +213,7 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         registry: Registry | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise UsvlabError(f"render_mode {render_mode!r} is not offered: use None or 'rgb_array'")
+            raise UsvlabError(f"render_mode {render_mode!r} is not offered: use None, 'rgb_array' or 'human'")
         self.observation_space, self.action_space = spaces_of(k, observation_mode)
         self.registry = default_registry() if registry is None else registry
         self.source = _Source(scenario, avoidance, self.registry)
@@ -223,6 +224,7 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         self.reward.reset(1)
         self.sim: Simulation | None = None
         self.scenario: Scenario | None = None
+        self._window: Any = None  # the matplotlib figure of render_mode "human"
 
     # -- episodes ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
@@ -245,6 +247,8 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         self.reward.start([0], [reward_episode(sc, self.u_max, self.yaw_rate_scale)])
         self.terms: dict[str, float] | None = None
         self._check_contact()
+        if self.render_mode == "human":
+            self.render()
         return self._observation(), self._info()
 
     def _command(self) -> tuple[float, float, float]:
@@ -295,6 +299,8 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         reward = math.fsum(self.terms.values())
         terminated = goal or self.collided or self.grounded
         truncated = sim.done and not terminated
+        if self.render_mode == "human":
+            self.render()
         return self._observation(), float(reward), terminated, truncated, self._info()
 
     def _check_contact(self) -> float:
@@ -335,19 +341,43 @@ class EncounterEnv(gym.Env[Any, np.ndarray]):
         return info
 
     def render(self) -> np.ndarray | None:
-        """The chart at the present step as an RGB array (``render_mode="rgb_array"``), else ``None``."""
-        if self.render_mode != "rgb_array":
+        """The chart at the present step: an RGB array (``render_mode="rgb_array"``), or drawn in a matplotlib
+        window (``"human"``, paced at ``metadata["render_fps"]``; returns ``None``); ``None`` without a render mode."""
+        if self.render_mode is None:
+            return None
+        if self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            if self._window is None or not plt.fignum_exists(self._window.number):
+                self._window = plt.figure(figsize=FIGSIZE, dpi=DPI)
+            self._window.clf()
+            self._draw(self._window.add_subplot())
+            self._window.canvas.draw_idle()
+            plt.pause(1.0 / float(self.metadata["render_fps"]))
             return None
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         fig = Figure(figsize=FIGSIZE, dpi=DPI)
         canvas = FigureCanvasAgg(fig)
-        if self.sim is not None and self.sim.step_count:
-            df = self.sim.trajectory()
-            render_frame(self.sim.scenario, df, len(df) - 1, fig.add_subplot())
+        self._draw(fig.add_subplot())
         canvas.draw()
         return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    def _draw(self, ax: Any) -> None:
+        """The chart of the present step into ``ax`` (nothing before the first step)."""
+        if self.sim is not None and self.sim.step_count:
+            df = self.sim.trajectory()
+            render_frame(self.sim.scenario, df, len(df) - 1, ax)
+
+    def close(self) -> None:
+        """Close the ``"human"`` window, if one is open."""
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window)
+            self._window = None
+        super().close()
 
 
 register_envs()

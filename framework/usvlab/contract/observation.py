@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -106,44 +107,85 @@ def observe_rows(
     """:func:`observe` for ``n`` rows at once: poses and velocities ``(n, 3)``, ``psi_p`` and ``e`` ``(n,)``, goals
     ``(n, 2)``, the obstacles' positions and velocities ``(n, m, 2)`` with ``present`` ``(n, m)`` marking the
     occupied slots; returns ``own`` ``(n, 6)`` and the slots ``(n, k, 6)`` (the ``k`` nearest present obstacles).
-    ``u_max`` ``(n,)``: each row's speed scale instead of ``scales.u_max``."""
-    n, k = eta.shape[0], scales.k
-    psi = eta[:, 2]
-    c, s = np.cos(psi), np.sin(psi)
-    L = scales.distance_scale
-    U: Array | float = scales.u_max if u_max is None else np.asarray(u_max, dtype=float)
-    to_goal = goal - eta[:, :2]
-    own = np.empty((n, OWN_FEATURES))
-    own[:, 0] = nu[:, 0] / U
-    own[:, 1] = nu[:, 1] / U
-    own[:, 2] = nu[:, 2] / scales.yaw_rate_scale
-    own[:, 3] = e / L
-    own[:, 4] = wrap_angle(psi_p - psi) / math.pi
-    own[:, 5] = np.hypot(to_goal[:, 0], to_goal[:, 1]) / L
-    slots = np.zeros((n, k, OBSTACLE_FEATURES))
-    m = position.shape[1]
-    if m and k:
-        rel = position - eta[:, None, :2]
-        own_north, own_east = c * nu[:, 0] - s * nu[:, 1], s * nu[:, 0] + c * nu[:, 1]
-        vn, ve = velocity[..., 0] - own_north[:, None], velocity[..., 1] - own_east[:, None]
-        d = np.where(present, np.hypot(rel[..., 0], rel[..., 1]), np.inf)
-        order = np.argsort(d, axis=1, kind="stable")[:, :k]
-        kk = order.shape[1]
+    ``u_max`` ``(n,)``: each row's speed scale instead of ``scales.u_max``.  One compiled loop over the rows."""
+    n = eta.shape[0]
+    U = np.full(n, scales.u_max) if u_max is None else np.ascontiguousarray(u_max, dtype=np.float64)
+    own = np.empty((n, OWN_FEATURES), dtype=np.float32)
+    slots = np.zeros((n, scales.k, OBSTACLE_FEATURES), dtype=np.float32)
+    _observe_kernel(
+        np.ascontiguousarray(eta, dtype=np.float64),
+        np.ascontiguousarray(nu, dtype=np.float64),
+        np.ascontiguousarray(psi_p, dtype=np.float64),
+        np.ascontiguousarray(e, dtype=np.float64),
+        np.ascontiguousarray(goal, dtype=np.float64),
+        np.ascontiguousarray(position, dtype=np.float64),
+        np.ascontiguousarray(velocity, dtype=np.float64),
+        np.ascontiguousarray(present, dtype=np.bool_),
+        U,
+        float(scales.distance_scale),
+        float(scales.yaw_rate_scale),
+        own,
+        slots,
+    )
+    return own, slots
 
-        def take(a: Array) -> Array:
-            out: Array = np.take_along_axis(a, order, axis=1)
-            return out
 
-        here = take(present.astype(float))
-        rn, re, dn, de, cc, ss = take(rel[..., 0]), take(rel[..., 1]), take(vn), take(ve), c[:, None], s[:, None]
-        slots[:, :kk, 0] = (cc * rn + ss * re) / L * here  # NED -> body (x forward, y starboard)
-        slots[:, :kk, 1] = (-ss * rn + cc * re) / L * here
-        U2 = 2.0 * (U[:, None] if isinstance(U, np.ndarray) else U)
-        slots[:, :kk, 2] = (cc * dn + ss * de) / U2 * here
-        slots[:, :kk, 3] = (-ss * dn + cc * de) / U2 * here
-        slots[:, :kk, 4] = np.where(here > 0, take(d), 0.0) / L
-        slots[:, :kk, 5] = here
-    return np.clip(own, -1.0, 1.0).astype(np.float32), np.clip(slots, -1.0, 1.0).astype(np.float32)
+@numba.njit(cache=True, nogil=True)
+def _clip1(x: float) -> float:  # pragma: no cover - compiled
+    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+
+
+@numba.njit(cache=True, nogil=True)
+def _observe_kernel(
+    eta: Array,
+    nu: Array,
+    psi_p: Array,
+    e: Array,
+    goal: Array,
+    position: Array,
+    velocity: Array,
+    present: NDArray[np.bool_],
+    U: Array,
+    L: float,
+    yaw_scale: float,
+    own: NDArray[np.float32],
+    slots: NDArray[np.float32],
+) -> None:  # pragma: no cover - compiled
+    """The observation of every row into ``own`` and ``slots`` (the nearest first, ties in slot order)."""
+    n, m = eta.shape[0], position.shape[1]
+    k = slots.shape[1]
+    d = np.empty(m)
+    for i in range(n):
+        psi = eta[i, 2]
+        c, s = math.cos(psi), math.sin(psi)
+        u = U[i]
+        own[i, 0] = _clip1(nu[i, 0] / u)
+        own[i, 1] = _clip1(nu[i, 1] / u)
+        own[i, 2] = _clip1(nu[i, 2] / yaw_scale)
+        own[i, 3] = _clip1(e[i] / L)
+        err = psi_p[i] - psi
+        if not (-math.pi < err <= math.pi):
+            err = math.pi - np.mod(math.pi - err, 2.0 * math.pi)
+        own[i, 4] = _clip1(err / math.pi)
+        own[i, 5] = _clip1(math.hypot(goal[i, 0] - eta[i, 0], goal[i, 1] - eta[i, 1]) / L)
+        if k == 0 or m == 0:
+            continue
+        vn_own, ve_own = c * nu[i, 0] - s * nu[i, 1], s * nu[i, 0] + c * nu[i, 1]
+        for j in range(m):
+            d[j] = math.hypot(position[i, j, 0] - eta[i, 0], position[i, j, 1] - eta[i, 1]) if present[i, j] else np.inf
+        order = np.argsort(d, kind="mergesort")
+        for q in range(min(k, m)):
+            j = order[q]
+            if not present[i, j]:
+                break
+            rn, re = position[i, j, 0] - eta[i, 0], position[i, j, 1] - eta[i, 1]
+            dn, de = velocity[i, j, 0] - vn_own, velocity[i, j, 1] - ve_own
+            slots[i, q, 0] = _clip1((c * rn + s * re) / L)  # NED -> body (x forward, y starboard)
+            slots[i, q, 1] = _clip1((-s * rn + c * re) / L)
+            slots[i, q, 2] = _clip1((c * dn + s * de) / (2.0 * u))
+            slots[i, q, 3] = _clip1((-s * dn + c * de) / (2.0 * u))
+            slots[i, q, 4] = _clip1(d[j] / L)
+            slots[i, q, 5] = 1.0
 
 
 def decision_of(scales: ObservationScales, action: Array, heading: float) -> tuple[float, float]:
