@@ -128,3 +128,23 @@ def test_the_same_seed_gives_the_same_batch():
     for _ in range(30):
         act = np.tile(np.array([0.1, 0.2], dtype=np.float32), (3, 1))
         assert np.array_equal(a.step(act)[0], b.step(act)[0])
+
+
+def test_the_batched_guidance_and_traffic_give_the_numbers_of_the_components_one_by_one():
+    spec = {"generate": "colreg", "params": {"targets": [1, 3], "route_length": 300.0, "min_start_range": 60.0}}
+    fast, slow = EncounterVectorEnv(4, spec), EncounterVectorEnv(4, spec, batch_guidance=False)
+    o1, _ = fast.reset(seed=2)
+    o2, _ = slow.reset(seed=2)
+    assert fast.fleet is not None and fast.traffic_fleet is not None and slow.fleet is None and slow.traffic_fleet is None
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(1500):
+        a = np.column_stack([rng.uniform(-0.2, 0.2, 4), rng.uniform(0.5, 1.0, 4)])
+        o1, r1, te1, tr1, _ = fast.step(a)
+        o2, r2, te2, tr2, _ = slow.step(a)
+        np.testing.assert_allclose(o1, o2, atol=1e-6)
+        np.testing.assert_allclose(r1, r2, atol=1e-9)
+        assert (te1 == te2).all() and (tr1 == tr2).all()
+        ends += int((te1 | tr1).sum())
+    assert ends >= 4  # every row ended (and restarted, its law and traffic replaced in the batches) at least once
+    assert fast.fleet is not None

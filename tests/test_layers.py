@@ -21,9 +21,20 @@ def _sources(*folders: Path) -> list[Path]:
     return sorted(p for f in folders for p in f.rglob("*.py") if "__pycache__" not in p.parts)
 
 
+#: Modules at the package's top besides ``__init__``: short public names that only re-export the app ring
+#: (``usvlab.marl.parallel_env``, as PettingZoo environments are named).
+SHORTCUTS = {"marl.py": "usvlab.app.marl"}
+
+
 def test_every_framework_module_lives_in_a_ring():
-    loose = [p.name for p in PACKAGE.glob("*.py") if p.name != "__init__.py"]
+    loose = [p.name for p in PACKAGE.glob("*.py") if p.name != "__init__.py" and p.name not in SHORTCUTS]
     assert loose == [], f"modules outside the rings {RINGS}: {loose}"
+    for name, target in SHORTCUTS.items():
+        tree = ast.parse((PACKAGE / name).read_text())
+        imports = [n for n in tree.body if isinstance(n, ast.ImportFrom)]
+        code = [n for n in tree.body if not isinstance(n, ast.ImportFrom | ast.Expr | ast.Assign)]
+        assert code == [], f"{name} only re-exports {target}"
+        assert {f"usvlab.{n.module}" for n in imports if n.level == 1} == {target}, f"{name} imports only {target}"
     assert sorted(p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__") == sorted(RINGS)
 
 

@@ -6,7 +6,7 @@ Registered as the guidance law ``los``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -105,3 +105,13 @@ class LOS(GuidanceLaw):
 def usvlab_register_guidance(register: Callable[[type[GuidanceLaw]], None]) -> None:
     """Register ``los``."""
     register(LOS)
+
+
+@usvlab.hookimpl
+def usvlab_guidance_fleet(laws: Sequence[GuidanceLaw]) -> Any:
+    """A batch of ``los`` laws for the native vector environment (``None`` unless every law is one)."""
+    from .fleet import LOSFleet, takes
+
+    if not laws or not all(takes(law) for law in laws):
+        return None
+    return LOSFleet([law for law in laws if isinstance(law, LOS)])

@@ -40,7 +40,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from ..contract.components import Array, TrafficModel
+from ..contract.components import Array, GuidanceFleet, TrafficFleet, TrafficModel
 from ..contract.defaults import FAMILY_DEFAULTS, NO_AVOIDANCE
 from ..contract.errors import SimulationError, UsvlabError
 from ..contract.kinematics import wrap_angle
@@ -69,7 +69,7 @@ def _shared(scenario: Scenario) -> tuple[Any, ...]:
 class _Row:
     """One sub-environment's episode: its scenario, guidance, traffic and world (the state lives in the batch)."""
 
-    __slots__ = ("current", "edges", "environment", "finished", "last", "length", "scenario", "traffic", "vessel")
+    __slots__ = ("current", "edges", "environment", "last", "length", "scenario", "traffic", "vessel")
 
     def __init__(self, scenario: Scenario, sim: Simulation) -> None:
         self.scenario = scenario
@@ -82,7 +82,6 @@ class _Row:
         self.edges = chart.edges if len(chart) else None
         self.last = scenario.n_steps
         self.length = float(scenario.own_ship.length)
-        self.finished = False
 
 
 class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
@@ -98,6 +97,10 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         Only ``None`` (no trajectory is recorded).
     registry
         Where the components come from; ``None``: the default registry.
+    batch_guidance
+        Step the guidance laws and observe the traffic as batches where a plugin offers them (hooks
+        ``usvlab_guidance_fleet``, ``usvlab_traffic_fleet``; ``los`` and ``constant_velocity`` do);
+        ``False``: one by one (the same numbers, slower).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012 (Gymnasium's)
@@ -118,6 +121,7 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         avoidance: str | None = NO_AVOIDANCE,
         render_mode: str | None = None,
         registry: Registry | None = None,
+        batch_guidance: bool = True,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise UsvlabError(f"num_envs must be an integer >= 1, not {num_envs!r}")
@@ -145,6 +149,12 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         self.min_distance = np.full(n, math.inf)
         self.collided, self.grounded = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         self.autoreset = np.zeros(n, dtype=bool)
+        self.finished, self.stop_at_goal = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        self.worldly, self.reactive = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        self.last = np.zeros(n, dtype=int)
+        self.fleet: GuidanceFleet | None = None
+        self.traffic_fleet: TrafficFleet | None = None
+        self.batch_guidance = bool(batch_guidance)
         # the traffic of every row, padded to the most obstacles of any row so far (``present`` marks the real ones)
         self.position: Array = np.zeros((n, 0, 2))
         self.velocity: Array = np.zeros((n, 0, 2))
@@ -180,6 +190,19 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         self.heading[i] = heading
         self.path_angle[i] = heading if cmd.path_angle is None else float(cmd.path_angle[0])
         self.cross_track[i] = float(cmd.cross_track_error[0])
+
+    def _guide_all(self, rows: np.ndarray) -> None:
+        """The guidance commands of ``rows`` (``(n,)`` bool) at their present states: the fleet's, or law by law."""
+        if self.fleet is None:
+            for i in np.flatnonzero(rows):
+                self._guide(int(i), float(self.t[i]))
+            return
+        cmd = self.fleet.guide(self.t, self.eta, self.nu)
+        heading = np.asarray(cmd.heading)
+        path = heading if cmd.path_angle is None else np.asarray(cmd.path_angle)
+        self.heading = np.where(rows, heading, self.heading)
+        self.path_angle = np.where(rows, path, self.path_angle)
+        self.cross_track = np.where(rows, np.asarray(cmd.cross_track_error), self.cross_track)
 
     # -- episodes ------------------------------------------------------------------------------
     def _start(self, i: int) -> None:
@@ -220,6 +243,14 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         self._see(i, 0.0)
         self._guide(i, 0.0)
         self.min_distance[i], self.collided[i], self.grounded[i] = math.inf, False, False
+        self.finished[i] = False
+        self.last[i], self.stop_at_goal[i] = row.last, sc.engine.stop_at_goal
+        self.worldly[i] = row.edges is not None or row.environment is not None
+        self.reactive[i] = type(row.traffic).advance is not TrafficModel.advance
+        if self.fleet is not None and not self.fleet.replace(i, row.vessel.guidance):
+            self.fleet = None  # a law the fleet cannot take: every law steps on its own from now on
+        if self.traffic_fleet is not None and not self.traffic_fleet.replace(i, row.traffic):
+            self.traffic_fleet = None
         self.reward.start([i], [reward_episode(sc, self.u_max[i], self.scales.yaw_rate_scale)])
         self._contact(np.array([i]))
 
@@ -234,8 +265,14 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
             raise UsvlabError(f"reset() got {len(seeds)} seeds for {n} sub-environments")
         for i, s in enumerate(seeds):
             self.rngs[i], _ = gym.utils.seeding.np_random(s)
+        self.fleet, self.traffic_fleet = None, None
         for i in range(n):
             self._start(i)
+        self.fleet = (
+            self.registry.guidance_fleet([r.vessel.guidance for r in self.rows if r is not None]) if self.batch_guidance else None
+        )
+        if self.batch_guidance:
+            self.traffic_fleet = self.registry.traffic_fleet([r.traffic for r in self.rows if r is not None])
         self.autoreset[:] = False
         return self._observation(), self._info(None)
 
@@ -253,63 +290,43 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         if not np.isfinite(a).all():
             bad = sorted({int(i) for i in np.flatnonzero(~np.isfinite(a).all(axis=1))})
             raise UsvlabError(f"the actions of sub-environments {bad} are not finite: {a[bad].tolist()}")
-        restart = np.flatnonzero(self.autoreset)
-        for i in restart:
+        for i in np.flatnonzero(self.autoreset):
             self._start(int(i))
         live = ~self.autoreset
         dt = self.settings.dt
         eta0, nu0 = self.eta.copy(), self.nu.copy()
         rows = [r for r in self.rows if r is not None]
         loads = np.zeros((n, 3))
-        moving = live.copy()
         any_world = False
-        for i in np.flatnonzero(live):
+        for i in np.flatnonzero(live & self.worldly):  # land and disturbances at t (which act until t + dt)
             row, t = rows[i], float(self.t[i])
-            if (
-                row.edges is not None
-                and point_distance(float(self.eta[i, 0]), float(self.eta[i, 1]), row.edges) < 0.5 * row.length
-            ):
-                self.grounded[i] = True
-            vessel = row.vessel
+            if row.edges is not None:
+                self.grounded[i] |= point_distance(float(self.eta[i, 0]), float(self.eta[i, 1]), row.edges) < 0.5 * row.length
             env = row.environment
-            if env is not None:  # the disturbance at t acts until t + dt
+            if env is not None:
                 any_world = True
                 row.current = env.current(t)
                 lo, _ = call("disturbance", t, env.loads, t, self.eta[i : i + 1], self.nu[i : i + 1], row.length, given=OWN_STATE)
                 if lo is not None:
                     loads[i] = lo[0]
-            call("guidance", t, vessel.guidance.update, t, self.eta[i], self.nu[i], dt, given=OWN_STATE)
-            row.finished = bool(vessel.guidance.finished)
-            stop = (row.finished and row.scenario.engine.stop_at_goal) or self.grounded[i] or self.steps[i] >= row.last
-            moving[i] = not stop
+        if self.fleet is not None:
+            self.fleet.update(self.t, self.eta, self.nu, dt, live)
+            self.finished = self.fleet.finished
+        else:
+            for i in np.flatnonzero(live):
+                law, t = rows[i].vessel.guidance, float(self.t[i])
+                call("guidance", t, law.update, t, self.eta[i], self.nu[i], dt, given=OWN_STATE)
+                self.finished[i] = bool(law.finished)
+        moving = live & ~((self.finished & self.stop_at_goal) | self.grounded | (self.steps >= self.last))
         speed = (np.clip(a[:, 1], -1.0, 1.0) + 1.0) / 2.0 * self.u_max
         course = wrap_angle(self.heading + np.clip(a[:, 0], -1.0, 1.0) * self.course_window)
-        tau = call(
-            "controller",
-            float(self.t[0]),
-            self.controller.control,
-            self.eta,
-            self.nu,
-            speed,
-            course,
-            np.zeros(n),
-            given=OWN_STATE,
-        )
-        for i in np.flatnonzero(moving):
-            row, t = rows[i], float(self.t[i])
-            if type(row.traffic).advance is not TrafficModel.advance:
-                call("traffic", t, row.traffic.advance, t, dt, eta0[i], nu0[i], given=TRAFFIC_INPUTS)
-        eta, nu = call(
-            "plant",
-            float(self.t[0]),
-            self.integrate,
-            self.eta,
-            self.nu,
-            tau,
-            dt,
-            loads if any_world else None,
-            given=PLANT_INPUTS,
-        )
+        t0 = float(self.t[0])
+        tau = call("controller", t0, self.controller.control, self.eta, self.nu, speed, course, np.zeros(n), given=OWN_STATE)
+        for i in np.flatnonzero(moving & self.reactive):
+            t = float(self.t[i])
+            call("traffic", t, rows[i].traffic.advance, t, dt, eta0[i], nu0[i], given=TRAFFIC_INPUTS)
+        tau_env = loads if any_world else None
+        eta, nu = call("plant", t0, self.integrate, self.eta, self.nu, tau, dt, tau_env, given=PLANT_INPUTS)
         eta = np.array(eta, dtype=float)
         nu = np.array(nu, dtype=float)
         if any_world:
@@ -319,22 +336,27 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
         eta[:, 2] = np.where((psi > -math.pi) & (psi <= math.pi), psi, wrap_angle(psi))  # as the engine wraps
         self.eta = np.where(moving[:, None], eta, self.eta)
         self.nu = np.where(moving[:, None], nu, self.nu)
+        self.steps += moving
+        for i in np.flatnonzero(moving & self.worldly):
+            env = rows[i].environment
+            if env is not None:
+                t = float(self.t[i])
+                call("disturbance", t, env.advance, t, dt)
         for i in np.flatnonzero(moving):
-            row = rows[i]
-            if row.environment is not None:
-                call("disturbance", float(self.t[i]), row.environment.advance, float(self.t[i]), dt)
-            self.steps[i] += 1
-            self.t[i] = t1 = round(int(self.steps[i]) * dt, 9)
-            self._see(int(i), t1)
-        for i in np.flatnonzero(live):
-            self._guide(int(i), float(self.t[i]))
+            self.t[i] = round(int(self.steps[i]) * dt, 9)  # the engine's clock
+        if self.traffic_fleet is not None:
+            self.traffic_fleet.observe(self.t, moving, self.position, self.velocity)
+        else:
+            for i in np.flatnonzero(moving):
+                self._see(int(i), float(self.t[i]))
+        self._guide_all(live)
         was = self.collided.copy()
         self._contact(np.flatnonzero(live))
         moved = self.eta[:, :2] - eta0[:, :2]
         progress = (
             moved[:, 0] * np.cos(self.path_angle_before) + moved[:, 1] * np.sin(self.path_angle_before)
         ) / self.route_length
-        finished = np.array([r.finished for r in rows])
+        finished = self.finished.copy()
         velocity = self._velocity(rows)
         step = RewardStep(
             dt=dt,
@@ -421,7 +443,7 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
             "min_distance": self.min_distance.copy(),
             "collision": self.collided.copy(),
             "grounded": self.grounded.copy(),
-            "goal_reached": np.array([r is not None and r.finished for r in self.rows]),
+            "goal_reached": self.finished.copy(),
         }
         if terms is not None:
             info["reward_terms"] = {**terms, **{f"_{k}": every for k in terms}}

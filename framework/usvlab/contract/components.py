@@ -373,6 +373,24 @@ class TrafficModel(Component):
         """
 
 
+class TrafficFleet(Protocol):
+    """``n`` traffic models of one kind observed as one batch (the rows of a vector environment).
+
+    A plugin offers one for its models through the hook ``usvlab_traffic_fleet``; row ``i`` must
+    give what model ``i``'s own :meth:`TrafficModel.observe` gives.  Only models without
+    :meth:`TrafficModel.advance` (closed-form motion) are batched this way.
+    """
+
+    def observe(self, t: Array, rows: NDArray[np.bool_], position: Array, velocity: Array) -> None:
+        """The traffic of ``rows`` (``(n,)`` bool) at their times ``t`` ``(n,)`` (s), written into the first
+        obstacle slots of ``position`` and ``velocity`` ``(n, m, 2)`` (m at least each row's obstacles)."""
+        ...
+
+    def replace(self, row: int, model: TrafficModel) -> bool:
+        """Row ``row`` starts again with ``model`` (freshly reset); ``False`` if the fleet cannot take it."""
+        ...
+
+
 # --------------------------------------------------------------------------- guidance
 @dataclass(frozen=True)
 class GuidanceCommand:
@@ -440,6 +458,34 @@ class GuidanceLaw(Component):
     @abstractmethod
     def active_leg(self) -> int:
         """Index ``k`` of the waypoint being steered to (``1 <= k < len(route)``)."""
+
+
+class GuidanceFleet(Protocol):
+    """``n`` guidance laws of one kind stepped as one batch (the rows of a vector environment).
+
+    A plugin offers one for its laws through the hook ``usvlab_guidance_fleet``; it must give, row
+    by row, what each law's own :meth:`GuidanceLaw.update` and :meth:`GuidanceLaw.guide` give (the
+    tests of the built-in one compare them).  It keeps each law's own state in step with its
+    row (a law the fleet switches to a new leg says so itself), so a caller may go back to stepping
+    the laws one by one at any time.
+    """
+
+    def update(self, t: Array, eta: Array, nu: Array, dt: float, rows: NDArray[np.bool_]) -> None:
+        """:meth:`GuidanceLaw.update` of the laws of ``rows`` (``(n,)`` bool) at their times ``t`` ``(n,)`` (s)."""
+        ...
+
+    def guide(self, t: Array, eta: Array, nu: Array) -> GuidanceCommand:
+        """:meth:`GuidanceLaw.guide` of every law at its own row of ``eta``, ``nu`` ``(n, 3)`` (fields ``(n,)``)."""
+        ...
+
+    @property
+    def finished(self) -> NDArray[np.bool_]:
+        """:attr:`GuidanceLaw.finished` of every law, ``(n,)``."""
+        ...
+
+    def replace(self, row: int, law: GuidanceLaw) -> bool:
+        """Row ``row`` starts again with ``law`` (freshly reset); ``False`` if the fleet cannot take it."""
+        ...
 
 
 # --------------------------------------------------------------------------- controller

@@ -18,14 +18,23 @@ Which family each registration hook belongs to is declared once, in :mod:`usvlab
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sim.registry import Registry
-    from .components import AvoidancePolicy, ClosedLoopRollout, Controller, GuidanceLaw, PlantModel, TrafficModel
+    from .components import (
+        AvoidancePolicy,
+        ClosedLoopRollout,
+        Controller,
+        GuidanceFleet,
+        GuidanceLaw,
+        PlantModel,
+        TrafficFleet,
+        TrafficModel,
+    )
     from .environment import Disturbance
     from .extensions import Executor, Metric, ScenarioGenerator
     from .learning import Reward
@@ -126,6 +135,26 @@ def usvlab_closed_loop_rollout(plant: PlantModel, controller: Controller, integr
     :class:`usvlab.contract.rollout.ReferenceRollout`.  Stops at the first non-``None`` result.  Without
     an answer (or with ``engine.compiled_rollout: false``) the policy's context carries the
     vectorised reference rollout through the plant and controller batch interfaces.
+    """
+
+
+@hookspec(firstresult=True)
+def usvlab_guidance_fleet(laws: Sequence[GuidanceLaw]) -> GuidanceFleet | None:
+    """Offer a :class:`usvlab.contract.components.GuidanceFleet` stepping ``laws`` (each reset with its route) as one batch.
+
+    Called by the native vector environment (:mod:`usvlab.app.gym_vector`) when its rows start.
+    Return ``None`` unless every law is one the plugin can batch.  Stops at the first non-``None``
+    result; without one, every law is stepped on its own.
+    """
+
+
+@hookspec(firstresult=True)
+def usvlab_traffic_fleet(models: Sequence[TrafficModel]) -> TrafficFleet | None:
+    """Offer a :class:`usvlab.contract.components.TrafficFleet` observing ``models`` (each reset) as one batch.
+
+    Called by the native vector environment when its rows start.  Return ``None`` unless every
+    model is one the plugin can batch.  Stops at the first non-``None`` result; without one,
+    every model is observed on its own.
     """
 
 

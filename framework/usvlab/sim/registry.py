@@ -31,7 +31,7 @@ import importlib.metadata as md
 import os
 import types
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, TypeVar
@@ -39,7 +39,17 @@ from typing import Any, TypeVar
 import pluggy
 
 from ..contract import hookspecs
-from ..contract.components import ClosedLoopRollout, Component, ComponentParams, Controller, PlantModel
+from ..contract.components import (
+    ClosedLoopRollout,
+    Component,
+    ComponentParams,
+    Controller,
+    GuidanceFleet,
+    GuidanceLaw,
+    PlantModel,
+    TrafficFleet,
+    TrafficModel,
+)
 from ..contract.errors import UnknownComponentError, UsvlabError
 from ..contract.families import ALL_FAMILIES
 
@@ -133,6 +143,16 @@ class Registry:
             plant=plant, controller=controller, integrator=integrator
         )
         return result
+
+    def guidance_fleet(self, laws: Sequence[GuidanceLaw]) -> GuidanceFleet | None:
+        """A batch of ``laws`` offered by a plugin (hook ``usvlab_guidance_fleet``), or ``None``."""
+        fleet: GuidanceFleet | None = self.plugin_manager.hook.usvlab_guidance_fleet(laws=list(laws))
+        return fleet
+
+    def traffic_fleet(self, models: Sequence[TrafficModel]) -> TrafficFleet | None:
+        """A batch of ``models`` offered by a plugin (hook ``usvlab_traffic_fleet``), or ``None``."""
+        fleet: TrafficFleet | None = self.plugin_manager.hook.usvlab_traffic_fleet(models=list(models))
+        return fleet
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (_rebuild, self.recipe)
