@@ -3,8 +3,8 @@
 Each obstacle's encounter is classified once, at the first step with a collision risk (eq. (5) of
 the paper on the present velocities over ground: ``d_CPA < d_min`` within ``0 <= t_CPA <= t_max``),
 with :func:`usvlab.contract.colregs.classify`, as the metric ``colregs`` does; the classification
-holds until the obstacle opens (``t_CPA < 0``).  While it holds, the terms are (heading changes
-``dpsi`` per step, rad; the weights ``w``):
+holds until the obstacle opens (``t_CPA < 0``) or its slot is no longer ``present``.  While it
+holds, the terms are (heading changes ``dpsi`` per step, rad; the weights ``w``):
 
 * ``port_turn`` (rules 14, 15): a give-way vessel (head-on, or crossing with the target to
   starboard) at risk pays ``w max(0, -dpsi) / (pi/2)``: a quarter turn to port costs ``w``;
@@ -110,8 +110,9 @@ class ColregReward(PathReward):
         bearing = np.arctan2(rel[..., 1], rel[..., 0]) - step.eta[:, 2:3]  # of the target from the own bow
         starboard = np.sin(bearing) > 0.0
         port_to_port = np.sum(opened & (code == Encounter.HEAD_ON) & starboard, axis=1).astype(float)
-        code[opened] = _NONE
-        acting[opened] = False
+        ended = opened | ~present  # an empty slot holds no encounter (rows pad their slots)
+        code[ended] = _NONE
+        acting[ended] = False
         for i in np.flatnonzero((risk & (code == _NONE)).any(axis=1)):
             new = np.flatnonzero(risk[i] & (code[i] == _NONE))
             course_b = np.arctan2(v_b[i, new, 1], v_b[i, new, 0])

@@ -10,8 +10,9 @@ conforms).  :func:`plugin_problems` lists the plugins that could not be loaded a
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any
 
@@ -33,6 +34,7 @@ from ..contract.environment import Disturbance, DisturbanceEstimate
 from ..contract.extensions import Metric, ScenarioGenerator
 from ..contract.families import ALL_FAMILIES, FAMILIES
 from ..contract.integrators import INTEGRATORS
+from ..contract.learning import Reward, RewardEpisode, RewardStep
 from ..contract.rollout import ReferenceRollout
 from ..sim.config import resolve_scenario
 from ..sim.engine import simulate
@@ -316,6 +318,152 @@ def check_metric(obj: Component, rng: np.random.Generator, registry: Registry) -
             problems.append(f"column {k!r} has a value of type {type(v).__name__} (not a table cell)")
     if values != again:
         problems.append("two computations on the same run differ")
+    return problems
+
+
+#: The fields of a :class:`RewardStep` with one entry per row (all but ``dt``).
+_ROW_FIELDS = tuple(f.name for f in dataclasses.fields(RewardStep) if f.name != "dt")
+#: The rows, obstacle slots and steps of the synthetic episodes a reward is checked on.
+REWARD_ROWS, REWARD_SLOTS, REWARD_STEPS = 6, 4, 12
+
+
+def _reward_episodes(rng: np.random.Generator, n: int, d_min: np.ndarray, dt: float) -> list[RewardEpisode]:
+    route = np.asarray(REFERENCE_SCENARIO["own_ship"]["waypoints"], dtype=float)
+    return [RewardEpisode(route, float(d), dt, float(rng.uniform(4.0, 8.0)), 0.5) for d in d_min]
+
+
+def _reward_case(
+    rng: np.random.Generator, n: int, m: int, k: int, dt: float = 0.5
+) -> tuple[list[RewardEpisode], list[RewardStep]]:
+    """The episodes of ``n`` rows and ``k`` consecutive steps of them: the own ship turning and changing speed a
+    little, ``m`` obstacle slots (some absent, one row with none) on courses that pass the own ship within a few
+    ``d_min`` in the next seconds (some during the steps), so that encounters arise, hold and open."""
+    eta, nu = _states(rng, n)
+    course = rng.uniform(-np.pi, np.pi, (n, m))
+    vel = rng.uniform(0.5, 5.0, (n, m))[..., None] * np.stack([np.cos(course), np.sin(course)], axis=-1)
+    dv = nu[:, None, :1] * np.stack([np.cos(eta[:, 2]), np.sin(eta[:, 2])], axis=-1)[:, None, :] - vel
+    across = np.stack([-dv[..., 1], dv[..., 0]], axis=-1) / np.maximum(np.hypot(dv[..., 0], dv[..., 1]), 1e-9)[..., None]
+    t_cpa, d_cpa = rng.uniform(-2.0, 40.0, (n, m)), rng.uniform(-120.0, 120.0, (n, m))
+    pos = eta[:, None, :2] + d_cpa[..., None] * across + dv * t_cpa[..., None]
+    present = rng.random((n, m)) < 0.7
+    d_min = rng.uniform(30.0, 80.0, n)
+    present[0] = False  # a row without obstacles
+    if m:
+        present[-1, 0] = True  # and one with at least one
+    steps = []
+    for _ in range(k):
+        before, nu_before = eta.copy(), nu.copy()
+        nu = nu_before + np.column_stack([rng.uniform(-0.3, 0.3, n), np.zeros(n), rng.uniform(-0.2, 0.2, n)])
+        velocity = np.column_stack([nu[:, 0] * np.cos(before[:, 2]), nu[:, 0] * np.sin(before[:, 2])])
+        eta = np.column_stack([before[:, :2] + velocity * dt, before[:, 2] + nu[:, 2] * dt])
+        pos = pos + vel * dt
+        steps.append(
+            RewardStep(
+                dt=dt,
+                eta=eta,
+                nu=nu,
+                eta_before=before,
+                nu_before=nu_before,
+                velocity=velocity,
+                progress=rng.uniform(-0.01, 0.02, n),
+                cross_track=rng.normal(0.0, 200.0, n),
+                obstacle_position=np.where(present[..., None], pos, 0.0),
+                obstacle_velocity=np.where(present[..., None], vel, 0.0),
+                present=present.copy(),
+                contact=np.full((n, m), 10.0),
+                d_min=d_min,
+                collided=rng.random(n) < 0.2,
+                grounded=rng.random(n) < 0.2,
+                goal=rng.random(n) < 0.2,
+            )
+        )
+    return _reward_episodes(rng, n, d_min, dt), steps
+
+
+def _copy_step(step: RewardStep) -> RewardStep:
+    """The step with its own arrays (a reward that writes into its input cannot spoil the next evaluation)."""
+    arrays: dict[str, Any] = {f: np.array(getattr(step, f)) for f in _ROW_FIELDS}
+    return RewardStep(step.dt, **arrays)
+
+
+def _reward_terms(obj: Reward, case: tuple[list[RewardEpisode], list[RewardStep]]) -> list[Mapping[str, Any]]:
+    """The terms of every step of ``case``, from a fresh instance of ``obj``'s class with its parameters."""
+    episodes, steps = case
+    fresh = type(obj)(obj.params)
+    fresh.reset(len(episodes))
+    fresh.start(list(range(len(episodes))), episodes)
+    return [fresh.terms(_copy_step(s)) for s in steps]
+
+
+def _terms_problem(terms: object, names: set[str], n: int, where: str) -> str | None:
+    """What is wrong with one step's terms (``None``: they are the declared ones, finite floats of shape ``(n,)``)."""
+    if not isinstance(terms, Mapping):
+        return f"terms() {where} returned {type(terms).__name__}, expected a dict of the terms_of names"
+    if set(terms) != names:
+        missing, extra = sorted(names - set(terms)), sorted(set(terms) - names)
+        return f"terms() {where} returned other names than terms_of (missing {missing}, undeclared {extra})"
+    for name, value in terms.items():
+        v = np.asarray(value)
+        if v.shape != (n,) or not np.issubdtype(v.dtype, np.floating) or not np.all(np.isfinite(v)):
+            return (
+                f"terms()[{name!r}] {where} has shape {v.shape}, dtype {v.dtype} or non-finite values, "
+                f"expected finite floats ({n},)"
+            )
+    return None
+
+
+def _with_row(other: np.ndarray, mine: np.ndarray, row: int) -> np.ndarray:
+    out = np.array(other)
+    out[row] = mine[row]
+    return out
+
+
+def _dependent_row(obj: Reward, case: tuple[list[RewardEpisode], list[RewardStep]], names: set[str]) -> int | None:
+    """The first row whose terms change when the other rows' episodes and inputs are redrawn (``None``: none)."""
+    episodes, steps = case
+    terms = _reward_terms(obj, case)
+    for row in range(len(episodes)):
+        m = int(steps[0].present.shape[1])
+        other_episodes, other = _reward_case(np.random.default_rng(100 + row), len(episodes), m, len(steps))
+        mixed = []
+        for s, o in zip(steps, other, strict=True):
+            arrays: dict[str, Any] = {f: _with_row(getattr(o, f), getattr(s, f), row) for f in _ROW_FIELDS}
+            mixed.append(RewardStep(s.dt, **arrays))
+        other_episodes[row] = episodes[row]
+        again = _reward_terms(obj, (other_episodes, mixed))
+        for a, b in zip(terms, again, strict=True):
+            if not all(np.allclose(np.asarray(a[k])[row], np.asarray(b[k])[row], rtol=1e-10, atol=1e-12) for k in names):
+                return row
+    return None
+
+
+def check_reward(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A reward: declared ``terms_of``, exactly those terms as finite ``(n,)`` floats on every step of a few
+    synthetic episodes (and of episodes without obstacles), and rows independent of each other."""
+    assert isinstance(obj, Reward)
+    declared = type(obj).terms_of
+    if (
+        not isinstance(declared, dict)
+        or not declared
+        or not all(isinstance(k, str) and isinstance(v, str) for k, v in declared.items())
+    ):
+        return ["terms_of must be a non-empty dict {term name: description} (class attribute)"]
+    names, n = set(declared), REWARD_ROWS
+    case = _reward_case(rng, n, REWARD_SLOTS, REWARD_STEPS)
+    for i, t in enumerate(_reward_terms(obj, case)):
+        problem = _terms_problem(t, names, n, f"on step {i}")
+        if problem:
+            return [problem]
+    problems: Problems = []
+    try:
+        empty = [_terms_problem(t, names, n, "without obstacles (m = 0)") for t in _reward_terms(obj, _reward_case(rng, n, 0, 2))]
+        problems += [p for p in empty if p][:1]
+    except Exception as exc:
+        problems.append(f"terms() failed on a step without obstacles (m = 0): {type(exc).__name__}: {exc}")
+    # a row's terms are its own: the other rows redrawn (episodes, states, obstacles, flags) change nothing in it
+    row = _dependent_row(obj, case, names)
+    if row is not None:
+        problems.append(f"the terms of row {row} change when the other rows' inputs change (rows must be independent)")
     return problems
 
 
