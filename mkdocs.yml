@@ -28,6 +28,10 @@ nav:
       - usvlab.study.report: reference/usvlab.study.report.md
       - usvlab.contract.extensions: reference/usvlab.contract.extensions.md
       - usvlab.contract.environment: reference/usvlab.contract.environment.md
+      - usvlab.contract.learning: reference/usvlab.contract.learning.md
+      - usvlab.app.gym: reference/usvlab.app.gym.md
+      - usvlab.app.gym_vector: reference/usvlab.app.gym_vector.md
+      - usvlab.app.marl: reference/usvlab.app.marl.md
   - Reproducing the paper: paper.md
   - Beyond the paper: beyond.md
   - "The sea as it is":
@@ -35,6 +39,10 @@ nav:
       - Disturbance models: disturbances.md
       - Land and charts: land.md
       - Published vessels: vessels.md
+  - Learning methods:
+      - Gymnasium environments and trained policies: learning.md
+      - Rewards: rewards.md
+      - Multi-agent environment: marl.md
   - Batches at scale: batches.md
   - Benchmarks: benchmarks.md
   - Mutation testing: mutation.md

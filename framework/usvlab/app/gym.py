@@ -48,7 +48,7 @@ presence mask                            1 (an absent slot is all zero)
 **Reward**: a component of the family ``reward`` (:mod:`usvlab.contract.learning`), chosen by
 ``reward`` (a kind, default ``colreg``: progress along the path, collision, grounding, ``d_min`` and
 cross-track penalties, and the COLREG terms of rules 14, 15 and 17) with ``reward_params`` (its
-weights); ``usvlab list reward`` names the kinds and ``docs/components.md`` their parameters.  The
+weights); ``usvlab plugins --family reward`` names the kinds and ``docs/components.md`` their parameters.  The
 step's terms are in ``info["reward_terms"]``.
 
 ``terminated``: the goal reached (the guidance's last waypoint), a collision or a grounding;
