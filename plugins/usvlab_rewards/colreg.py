@@ -27,21 +27,22 @@ import math
 from collections.abc import Sequence
 from typing import ClassVar
 
+import numba
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import Field
 
 from usvlab import Array
 from usvlab.contract.colregs import Encounter, classify
-from usvlab.contract.cpa import cpa
-from usvlab.contract.kinematics import wrap_angle
+from usvlab.contract.cpa import EPS_SPEED
 from usvlab.contract.learning import RewardEpisode, RewardStep
 
 from .path import PathReward
 
 QUARTER_TURN = 0.5 * math.pi
 _NONE = -1
-_GIVE_WAY = (int(Encounter.HEAD_ON), int(Encounter.CROSSING_GIVE_WAY))
-_STAND_ON = (int(Encounter.CROSSING_STAND_ON), int(Encounter.OVERTAKEN))
+_HEAD_ON, _CROSSING_GIVE_WAY = int(Encounter.HEAD_ON), int(Encounter.CROSSING_GIVE_WAY)
+_CROSSING_STAND_ON, _OVERTAKEN = int(Encounter.CROSSING_STAND_ON), int(Encounter.OVERTAKEN)
 
 
 class ColregReward(PathReward):
@@ -93,51 +94,144 @@ class ColregReward(PathReward):
             self.side = np.hstack([self.side, np.zeros((self.n, extra))])
 
     def terms(self, step: RewardStep) -> dict[str, Array]:
-        """The path-following terms and the COLREG terms of every row."""
-        # long: the duties' bookkeeping of every row and slot in one pass, each term named in the docstring
+        """The path-following terms and the COLREG terms of every row (two compiled passes over the slots)."""
         out = super().terms(step)
         p, n, m = self.params, step.n, step.obstacle_position.shape[1]
         self._grow(m)
-        code, acting, side = self.code[:, :m], self.acting[:, :m], self.side[:, :m]
-        p_a, v_a = step.eta[:, None, :2], step.velocity[:, None, :]
-        p_b, v_b = step.obstacle_position, step.obstacle_velocity
-        t_cpa, d_cpa = cpa(p_a, v_a, p_b, v_b)
-        present = step.present
-        d_min = step.d_min[:, None]
-        risk = present & (d_cpa < d_min) & (t_cpa >= 0.0) & (t_cpa <= p.t_max)
-        opened = present & (code != _NONE) & (t_cpa < 0.0)
-        rel = p_b - p_a
-        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - step.eta[:, 2:3]  # of the target from the own bow
-        starboard = np.sin(bearing) > 0.0
-        port_to_port = np.sum(opened & (code == Encounter.HEAD_ON) & starboard, axis=1).astype(float)
-        ended = opened | ~present  # an empty slot holds no encounter (rows pad their slots)
-        code[ended] = _NONE
-        acting[ended] = False
-        for i in np.flatnonzero((risk & (code == _NONE)).any(axis=1)):
+        if self.code.shape[1] != m:  # the memory is wider than this step's slots: work on a copy of the slots in use
+            code, acting, side = self.code[:, :m].copy(), self.acting[:, :m].copy(), self.side[:, :m].copy()
+        else:
+            code, acting, side = self.code, self.acting, self.side
+        eta, velocity = np.ascontiguousarray(step.eta, dtype=float), np.ascontiguousarray(step.velocity, dtype=float)
+        p_b = np.ascontiguousarray(step.obstacle_position, dtype=float)
+        v_b = np.ascontiguousarray(step.obstacle_velocity, dtype=float)
+        present = np.ascontiguousarray(step.present, dtype=np.bool_)
+        d_min = np.ascontiguousarray(step.d_min, dtype=float)
+        t_cpa, d_cpa, risk, port_to_port = _encounters(eta, velocity, p_b, v_b, present, d_min, p.t_max, code, acting)
+        for i in np.flatnonzero((risk & (code == _NONE)).any(axis=1)):  # new encounters: classified as the metric does
             new = np.flatnonzero(risk[i] & (code[i] == _NONE))
             course_b = np.arctan2(v_b[i, new, 1], v_b[i, new, 0])
-            code[i, new] = classify(step.eta[i, :2], float(step.eta[i, 2]), step.velocity[i], p_b[i, new], course_b, v_b[i, new])
-        give_way = np.isin(code, _GIVE_WAY) & risk
-        stand_on = np.isin(code, _STAND_ON)
-        rng = np.hypot(rel[..., 0], rel[..., 1])
-        may_act = (d_cpa < d_min) & (((t_cpa >= 0.0) & (t_cpa <= p.stand_on_tcpa)) | (rng <= p.stand_on_range))
-        acting |= stand_on & may_act
-        duty_elsewhere = give_way.any(axis=1)
-        standing = (stand_on & ~acting).any(axis=1) & ~duty_elsewhere
-        # the own ship's side of each crossing target's track line, and whether it is ahead of the target
-        speed_b = np.maximum(np.hypot(v_b[..., 0], v_b[..., 1]), 1e-9)
-        across = (v_b[..., 0] * -rel[..., 1] - v_b[..., 1] * -rel[..., 0]) / speed_b
-        ahead = -(v_b[..., 0] * rel[..., 0] + v_b[..., 1] * rel[..., 1]) / speed_b
-        now = np.sign(across)
-        crossing = present & (code == Encounter.CROSSING_GIVE_WAY)
-        crossed = crossing & (side != 0.0) & (now != side) & (ahead > 0.0) & (ahead <= p.crossing_range)
-        side[:] = np.where(crossing, now, 0.0)
-        dpsi = wrap_angle(step.eta[:, 2] - step.eta_before[:, 2])
-        du = np.abs(step.nu[:, 0] - step.nu_before[:, 0])
+            code[i, new] = classify(eta[i, :2], float(eta[i, 2]), velocity[i], p_b[i, new], course_b, v_b[i, new])
         u_max = np.array([e.u_max if e is not None else 1.0 for e in self.episodes[:n]])
-        port = np.maximum(0.0, -dpsi) / QUARTER_TURN
-        out["port_turn"] = -p.port_turn * np.where(give_way.any(axis=1), port, 0.0)
-        out["crossed_ahead"] = -p.crossed_ahead * crossed.sum(axis=1).astype(float)
+        port, crossed, standing = _duties(
+            eta,
+            np.ascontiguousarray(step.eta_before, dtype=float),
+            np.ascontiguousarray(step.nu, dtype=float),
+            np.ascontiguousarray(step.nu_before, dtype=float),
+            p_b,
+            v_b,
+            present,
+            d_min,
+            u_max,
+            t_cpa,
+            d_cpa,
+            risk,
+            code,
+            acting,
+            side,
+            p.stand_on_tcpa,
+            p.stand_on_range,
+            p.crossing_range,
+        )
+        if code is not self.code:
+            self.code[:, :m], self.acting[:, :m], self.side[:, :m] = code, acting, side
+        out["port_turn"] = -p.port_turn * port
+        out["crossed_ahead"] = -p.crossed_ahead * crossed
         out["port_to_port"] = -p.port_to_port * port_to_port
-        out["stand_on"] = -p.stand_on * np.where(standing, np.abs(dpsi) / QUARTER_TURN + du / u_max, 0.0)
+        out["stand_on"] = -p.stand_on * standing
         return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _encounters(
+    eta: Array,
+    velocity: Array,
+    p_b: Array,
+    v_b: Array,
+    present: NDArray[np.bool_],
+    d_min: Array,
+    t_max: float,
+    code: NDArray[np.int8],
+    acting: NDArray[np.bool_],
+) -> tuple[Array, Array, NDArray[np.bool_], Array]:  # pragma: no cover - compiled
+    """Per slot the closest approach (eq. (4), as :func:`usvlab.contract.cpa.cpa`) and the risk (eq. (5)); the
+    encounters that opened (or whose slot is empty) end, counting head-on targets opened on the own starboard side."""
+    n, m = p_b.shape[0], p_b.shape[1]
+    t_cpa, d_cpa = np.zeros((n, m)), np.zeros((n, m))
+    risk = np.zeros((n, m), dtype=np.bool_)
+    port_to_port = np.zeros(n)
+    for i in range(n):
+        for j in range(m):
+            dpx, dpy = p_b[i, j, 0] - eta[i, 0], p_b[i, j, 1] - eta[i, 1]
+            dvx, dvy = velocity[i, 0] - v_b[i, j, 0], velocity[i, 1] - v_b[i, j, 1]
+            dv2 = dvx**2 + dvy**2
+            t = (dpx * dvx + dpy * dvy) / dv2 if dv2 > EPS_SPEED**2 else 0.0
+            t_cpa[i, j], d_cpa[i, j] = t, math.hypot(dvx * t - dpx, dvy * t - dpy)
+            if not present[i, j]:
+                code[i, j], acting[i, j] = _NONE, False
+                continue
+            risk[i, j] = d_cpa[i, j] < d_min[i] and 0.0 <= t <= t_max
+            if code[i, j] != _NONE and t < 0.0:
+                if code[i, j] == _HEAD_ON and math.sin(math.atan2(dpy, dpx) - eta[i, 2]) > 0.0:
+                    port_to_port[i] += 1.0
+                code[i, j], acting[i, j] = _NONE, False
+    return t_cpa, d_cpa, risk, port_to_port
+
+
+@numba.njit(cache=True, nogil=True)
+def _duties(
+    eta: Array,
+    eta_before: Array,
+    nu: Array,
+    nu_before: Array,
+    p_b: Array,
+    v_b: Array,
+    present: NDArray[np.bool_],
+    d_min: Array,
+    u_max: Array,
+    t_cpa: Array,
+    d_cpa: Array,
+    risk: NDArray[np.bool_],
+    code: NDArray[np.int8],
+    acting: NDArray[np.bool_],
+    side: Array,
+    stand_on_tcpa: float,
+    stand_on_range: float,
+    crossing_range: float,
+) -> tuple[Array, Array, Array]:  # pragma: no cover - compiled
+    """Per row the port turn while giving way, the track lines crossed ahead and the change while standing on
+    (unweighted, module docstring); updates the stand-on licences and the track-line sides."""
+    n, m = p_b.shape[0], p_b.shape[1]
+    port, crossed, standing = np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n):
+        give_way, stand_on = False, False
+        for j in range(m):
+            c = code[i, j]
+            rn, re = p_b[i, j, 0] - eta[i, 0], p_b[i, j, 1] - eta[i, 1]
+            if (c in (_HEAD_ON, _CROSSING_GIVE_WAY)) and risk[i, j]:
+                give_way = True
+            if c in (_CROSSING_STAND_ON, _OVERTAKEN):
+                t = t_cpa[i, j]
+                if d_cpa[i, j] < d_min[i] and ((0.0 <= t <= stand_on_tcpa) or math.hypot(rn, re) <= stand_on_range):
+                    acting[i, j] = True
+                if not acting[i, j]:
+                    stand_on = True
+            if present[i, j] and c == _CROSSING_GIVE_WAY:  # the own ship's side of the target's track line
+                vn, ve = v_b[i, j, 0], v_b[i, j, 1]
+                speed = max(math.hypot(vn, ve), 1e-9)
+                across = (vn * -re - ve * -rn) / speed
+                ahead = -(vn * rn + ve * re) / speed
+                now = 1.0 if across > 0.0 else (-1.0 if across < 0.0 else 0.0)
+                if side[i, j] != 0.0 and now != side[i, j] and 0.0 < ahead <= crossing_range:
+                    crossed[i] += 1.0
+                side[i, j] = now
+            else:
+                side[i, j] = 0.0
+        dpsi = eta[i, 2] - eta_before[i, 2]
+        if not (-math.pi < dpsi <= math.pi):
+            dpsi = math.pi - np.mod(math.pi - dpsi, 2.0 * math.pi)
+        if give_way:
+            port[i] = max(0.0, -dpsi) / QUARTER_TURN
+        elif stand_on:  # rule 2(b): no stand-on duty while giving way to another
+            standing[i] = abs(dpsi) / QUARTER_TURN + abs(nu[i, 0] - nu_before[i, 0]) / u_max[i]
+    return port, crossed, standing
