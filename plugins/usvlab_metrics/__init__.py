@@ -59,7 +59,7 @@ class CoreMetrics(Metric):
         from usvlab.contract.trajectory import compute_metrics
 
         m = compute_metrics(run.scenario, run.trajectory, run.wall_time).model_dump(mode="json")
-        for key in ("scenario", "avoidance", "status", "wall_time"):  # the row's wall_time is the batch's
+        for key in ("scenario", "avoidance", "status", "wall_time", "compiled_step"):  # the row's wall_time is the batch's
             m.pop(key)
         return m
 

@@ -12,7 +12,8 @@ import numpy as np
 from pydantic import Field
 
 import usvlab
-from usvlab import Array, ClosedLoopRollout, ComponentParams, Controller, PlantModel
+from usvlab import Array, ClosedLoopRollout, ComponentParams, Controller, GuidanceLaw, PlantModel
+from usvlab.contract.components import FusedStep
 
 if TYPE_CHECKING:  # pragma: no cover
     from usvlab_fossen import Fossen3DOF
@@ -93,3 +94,20 @@ def usvlab_closed_loop_rollout(plant: PlantModel, controller: Controller, integr
 
         return FossenPDRollout(plant, controller)
     return None
+
+
+@usvlab.hookimpl
+def usvlab_fused_step(plant: PlantModel, guidance: GuidanceLaw, controller: Controller, integrator: str) -> FusedStep | None:
+    """The compiled step of :mod:`usvlab_pd.fused` for ``los`` + ``pd`` + ``fossen3dof`` with eq. (12)'s integrator."""
+    if not (_kernel_computes(plant) and type(controller) is PD and integrator == "semi_implicit_euler"):
+        return None
+    try:
+        from usvlab_los import LOS
+        from usvlab_los.fleet import takes
+    except ImportError:  # pragma: no cover - the built-in guidance is always there
+        return None
+    if not (takes(guidance) and isinstance(guidance, LOS)):
+        return None
+    from .fused import FossenPDLOSStep
+
+    return FossenPDLOSStep(plant, guidance, controller)

@@ -91,7 +91,7 @@ def run(
             apply_overrides(scenario.model_dump(mode="json"), overrides), source="--set", registry=registry
         )
     out = simulate(scenario, registry)
-    return RunResult(scenario, out.trajectory, compute_metrics(scenario, out.trajectory, out.wall_time))
+    return RunResult(scenario, out.trajectory, compute_metrics(scenario, out.trajectory, out.wall_time, out.compiled_step))
 
 
 def compose(

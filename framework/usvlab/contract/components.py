@@ -533,6 +533,29 @@ class Integrate(Protocol):
         ...
 
 
+class FusedStep(Protocol):
+    """The own ship's guidance law, controller and plant in compiled steps (hook ``usvlab_fused_step``).
+
+    A plugin offers one for a combination of components it computes as their own Python methods
+    do (the same arithmetic; the engine's tests hold the two within 1e-9 over whole runs).  The
+    engine's step then runs :meth:`guide` where it would call the law's ``update`` and ``guide``,
+    and :meth:`advance` where it would call the controller's ``control`` and integrate the plant.
+    """
+
+    def guide(self, t: float, eta: Array, nu: Array, dt: float) -> GuidanceCommand:
+        """The law's ``update`` and then its ``guide`` at ``t`` (s) for the state ``eta``, ``nu`` ``(3,)``: the command
+        (fields of shape ``(1,)``).  The law object's own state (its active leg, finished) changes as its update would."""
+        ...
+
+    def advance(
+        self, eta: Array, nu: Array, speed: float, heading: float, yaw_rate: float, dt: float, tau_env: Array | None
+    ) -> tuple[Array, Array, Array]:
+        """The controller's forces at ``eta``, ``nu`` ``(1, 3)`` for the reference (m/s, rad, rad/s), and the plant
+        integrated over ``dt`` (s) with them and the loads ``tau_env`` ``(1, 3)`` held (``None``: calm): ``(tau, eta,
+        nu)``, each ``(1, 3)`` (the new heading not wrapped, as the integrator's)."""
+        ...
+
+
 @dataclass(frozen=True)
 class RolloutResult:
     """Predicted state per candidate at the end of its manoeuvre.

@@ -29,6 +29,7 @@ if TYPE_CHECKING:  # pragma: no cover
         AvoidancePolicy,
         ClosedLoopRollout,
         Controller,
+        FusedStep,
         GuidanceFleet,
         GuidanceLaw,
         PlantModel,
@@ -135,6 +136,18 @@ def usvlab_closed_loop_rollout(plant: PlantModel, controller: Controller, integr
     :class:`usvlab.contract.rollout.ReferenceRollout`.  Stops at the first non-``None`` result.  Without
     an answer (or with ``engine.compiled_rollout: false``) the policy's context carries the
     vectorised reference rollout through the plant and controller batch interfaces.
+    """
+
+
+@hookspec(firstresult=True)
+def usvlab_fused_step(plant: PlantModel, guidance: GuidanceLaw, controller: Controller, integrator: str) -> FusedStep | None:
+    """Offer a compiled step of this own-ship stack (:class:`usvlab.contract.components.FusedStep`).
+
+    Called when a vessel is built, with its plant, its guidance law (not yet reset), its bound
+    controller and the name of the engine's integrator.  Return ``None`` unless the plugin
+    computes exactly this combination.  Stops at the first non-``None`` result; without one (or
+    with ``engine.compiled_step: false``) the vessel steps through the components' own methods.
+    The run's metrics say which (``compiled_step``).
     """
 
 

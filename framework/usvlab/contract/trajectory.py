@@ -119,6 +119,8 @@ class Metrics(BaseModel):
     encounters: dict[str, dict[str, Any]] = Field(default_factory=dict)
     sim_time: float
     wall_time: float
+    #: whether the own ship stepped through a plugin's compiled step (``None``: not known, a table read back)
+    compiled_step: bool | None = None
 
 
 def _opt(x: Any) -> float | None:
@@ -215,7 +217,7 @@ def encounters(scenario: Scenario, df: pd.DataFrame) -> dict[str, dict[str, Any]
     return out
 
 
-def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> Metrics:
+def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float, compiled_step: bool | None = None) -> Metrics:
     """Metrics of a run from its trajectory table ``df`` (layout of :mod:`usvlab.sim.engine`)."""
     # long: one pass over the trajectory gives every field of Metrics, block by block as the module docstring defines them
     ev = scenario.evaluation
@@ -290,4 +292,5 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float) -> M
         encounters=encounters(scenario, df),
         sim_time=float(t[-1]),
         wall_time=float(wall_time),
+        compiled_step=compiled_step,
     )

@@ -292,6 +292,11 @@ class EngineSpec(_Model):
         description="hand avoidance policies the compiled closed-loop rollout a plugin offers for this plant, "
         "controller and integrator; false: the vectorised reference rollout through the batch interfaces",
     )
+    compiled_step: bool = Field(
+        True,
+        description="step the vessels through the compiled step a plugin offers for their guidance law, controller, "
+        "plant and integrator (the same arithmetic); false: through the components' own methods",
+    )
 
 
 class EvaluationSpec(_Model):
@@ -1101,6 +1106,9 @@ def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
     for key, calm in _CALM_WORLD.items():
         if data.get(key, calm) == calm:
             data.pop(key, None)
+    engine = data.get("engine")
+    if isinstance(engine, dict) and engine.get("compiled_step") is True:
+        engine.pop("compiled_step")  # how the default step is computed, not what it computes
     comps = data.get("components")
     if isinstance(comps, dict):
         for field in WORLD_FIELDS.values():

@@ -57,6 +57,11 @@ class SimulationOutput:
     vessel: ClosedLoopVessel
     traffic: TrafficModel
 
+    @property
+    def compiled_step(self) -> bool:
+        """The own ship stepped through a plugin's compiled step (hook ``usvlab_fused_step``)."""
+        return self.vessel.fused is not None
+
 
 def simulate(scenario: Scenario, registry: Registry) -> SimulationOutput:
     """Run one scenario and return its trajectory table.

@@ -44,6 +44,7 @@ from ..contract.components import (
     Component,
     ComponentParams,
     Controller,
+    FusedStep,
     GuidanceFleet,
     GuidanceLaw,
     PlantModel,
@@ -143,6 +144,13 @@ class Registry:
             plant=plant, controller=controller, integrator=integrator
         )
         return result
+
+    def fused_step(self, plant: PlantModel, guidance: GuidanceLaw, controller: Controller, integrator: str) -> FusedStep | None:
+        """A compiled step of this stack offered by a plugin (hook ``usvlab_fused_step``), or ``None``."""
+        step: FusedStep | None = self.plugin_manager.hook.usvlab_fused_step(
+            plant=plant, guidance=guidance, controller=controller, integrator=integrator
+        )
+        return step
 
     def guidance_fleet(self, laws: Sequence[GuidanceLaw]) -> GuidanceFleet | None:
         """A batch of ``laws`` offered by a plugin (hook ``usvlab_guidance_fleet``), or ``None``."""

@@ -171,7 +171,9 @@ class Recorder:
 def run_settings(scenario: Scenario) -> RunSettings:
     """The settings every vessel of a run of ``scenario`` shares: ``dt``, integrator, limits, rollout, ``d_min``."""
     e = scenario.engine
-    return RunSettings(scenario.dt, e.integrator, e.max_speed, e.max_yaw_rate, e.compiled_rollout, scenario.d_min)
+    return RunSettings(
+        scenario.dt, e.integrator, e.max_speed, e.max_yaw_rate, e.compiled_rollout, scenario.d_min, e.compiled_step
+    )
 
 
 def environment_of(scenario: Scenario, registry: Registry, seed: int) -> Environment:
@@ -460,6 +462,11 @@ class Simulation:
         return self._done
 
     @property
+    def compiled_step(self) -> bool:
+        """The own ship steps through a plugin's compiled step (hook ``usvlab_fused_step``, ``engine.compiled_step``)."""
+        return self._live().vessel.fused is not None
+
+    @property
     def chart(self) -> Chart:
         """The static obstacles (land) of this episode; empty in open water."""
         return self._live().chart
@@ -527,4 +534,4 @@ class Simulation:
         if ep.rec.n == 0:
             raise UsvlabError("no step has run yet: call step() first")
         df = self.trajectory()
-        return RunResult(ep.scenario, df, compute_metrics(ep.scenario, df, self.wall_time))
+        return RunResult(ep.scenario, df, compute_metrics(ep.scenario, df, self.wall_time, self.compiled_step))

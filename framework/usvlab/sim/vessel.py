@@ -37,6 +37,7 @@ from ..contract.components import (
     Component,
     ComponentChoice,
     Controller,
+    FusedStep,
     GuidanceCommand,
     GuidanceLaw,
     Obstacles,
@@ -70,6 +71,9 @@ class RunSettings:
         Divergence limits: ``|u|, |v| <= max_speed`` (m/s), ``|r| <= max_yaw_rate`` (rad/s).
     compiled_rollout
         Hand policies a plugin's compiled closed-loop rollout when one is offered.
+    compiled_step
+        Step a vessel through a plugin's compiled step of its guidance, controller and plant when one
+        is offered (hook ``usvlab_fused_step``).
     d_min
         The scenario's safe distance (m), :attr:`usvlab.AvoidanceContext.d_min`.
     """
@@ -80,6 +84,7 @@ class RunSettings:
     max_yaw_rate: float = 10.0
     compiled_rollout: bool = True
     d_min: float = 20.0
+    compiled_step: bool = True
 
 
 #: What a component of each family is called in messages.
@@ -291,6 +296,10 @@ class ClosedLoopVessel:
         The run's disturbances (``None`` or calm: still water, the velocities over ground).  In a
         disturbance ``nu`` is relative to the water: the loads act on the plant with the control
         forces, and the current moves the vessel over ground (:meth:`advance`).
+    fused
+        A plugin's compiled step of this guidance law, controller and plant (``None``: the
+        components' own methods): it stands in for the law's update and guide, and for the
+        controller and the integrator, with the same checks of what it returns.
     """
 
     def __init__(
@@ -308,8 +317,11 @@ class ClosedLoopVessel:
         settings: RunSettings,
         component_prefix: str = "",
         environment: Environment | None = None,
+        fused: FusedStep | None = None,
     ) -> None:
         self.name = name
+        self.fused = fused
+        self._pending: tuple[Array, Array] | None = None  # the fused step's state at t + dt, committed by advance()
         self.plant, self.guidance, self.avoidance, self.controller = plant, guidance, avoidance, controller
         self.integrate = context.integrate
         self.dt = context.dt
@@ -404,8 +416,12 @@ class ClosedLoopVessel:
             if knowledge is not None:
                 ground = ned_velocity(eta[0], nu[0]) + self.current if knowledge.tracking else self.current
                 knowledge.see(t, eta, nu, ground, self.tau[0], self.current, loads)
-        call(n["guidance"], t, self.guidance.update, t, eta[0], nu[0], self.dt, given=OWN_STATE)
-        cmd = call(n["guidance"], t, self.guidance.guide, t, eta, nu, given=OWN_STATE)
+        fused = self.fused
+        if fused is None:
+            call(n["guidance"], t, self.guidance.update, t, eta[0], nu[0], self.dt, given=OWN_STATE)
+            cmd = call(n["guidance"], t, self.guidance.guide, t, eta, nu, given=OWN_STATE)
+        else:
+            cmd = call(n["guidance"], t, fused.guide, t, eta[0], nu[0], self.dt, given=OWN_STATE)
         if not isinstance(cmd, GuidanceCommand):
             raise SimulationError(
                 f"guide() returned {type(cmd).__name__}, expected usvlab.GuidanceCommand", time=t, component=n["guidance"]
@@ -440,17 +456,25 @@ class ClosedLoopVessel:
             raise SimulationError(
                 f"mode {decision.mode!r} is not one of {self.avoidance.modes}", time=t, component=n["avoidance"]
             )
-        tau = call(
-            n["controller"],
-            t,
-            self.controller.control,
-            eta,
-            nu,
-            np.array([decision.speed]),  # fresh references: the controller's own
-            np.array([wrap_angle(decision.heading)]),
-            np.array([decision.yaw_rate]),
-            given=OWN_STATE,
-        )
+        if fused is None:
+            tau = call(
+                n["controller"],
+                t,
+                self.controller.control,
+                eta,
+                nu,
+                np.array([decision.speed]),  # fresh references: the controller's own
+                np.array([wrap_angle(decision.heading)]),
+                np.array([decision.yaw_rate]),
+                given=OWN_STATE,
+            )
+        else:  # the forces and the state at t + dt in one compiled call; advance() commits the state
+            speed, heading, yaw_rate = float(decision.speed), float(decision.heading), float(decision.yaw_rate)
+            loads = self.loads if env is not None else None
+            tau, eta1, nu1 = call(
+                n["controller"], t, fused.advance, eta, nu, speed, heading, yaw_rate, self.dt, loads, given=OWN_STATE
+            )
+            self._pending = (eta1, nu1)
         if not isinstance(tau, np.ndarray) or tau.shape != (1, 3):
             raise SimulationError(
                 f"control() returned {type(tau).__name__} of shape {getattr(tau, 'shape', None)}, "
@@ -467,7 +491,12 @@ class ClosedLoopVessel:
     def advance(self, t: float) -> None:
         """Integrate from ``t`` to ``t + dt`` with the last decision's forces; checks the new state."""
         name = self._names["plant"]
-        if self.environment is None:
+        pending, self._pending = self._pending, None
+        if pending is not None:  # the fused step integrated the plant in decide()
+            eta, nu = pending
+            if self.environment is not None:
+                eta[0, :2] += self.dt * self.current  # the current carries the vessel over ground
+        elif self.environment is None:
             eta, nu = call(
                 name, t, self.integrate, self._eta, self._nu, self.tau, self.dt, given=PLANT_INPUTS, owner=self._plant_name
             )
@@ -546,6 +575,7 @@ def build_vessel(
         knowledge = Knowledge(environment, plant, state.length, watcher)
     seen_chart = chart if chart is not None and len(chart) and type(avoidance).handles_static_obstacles else None
     context = avoidance_context(registry, plant, controller, settings, state.length, rng, route, knowledge, seen_chart)
+    fused = registry.fused_step(plant, guidance, controller, settings.integrator) if settings.compiled_step else None
     return ClosedLoopVessel(
         state.name,
         plant=plant,
@@ -559,6 +589,7 @@ def build_vessel(
         settings=settings,
         component_prefix=component_prefix,
         environment=environment,
+        fused=fused,
     )
 
 

@@ -211,7 +211,8 @@ def run_task(task: Task) -> dict[str, Any]:
             sim = simulate(sc, reg)  # the metric plugins (core among them) are the run's metrics: computed once
             values = evaluate_metrics(run_record(sc, sim.trajectory, sim.wall_time, reg), task.metrics)
             if job.out_dir is not None:
-                head = {"scenario": sc.name, "avoidance": sc.component("avoidance").kind, "status": "ok"}
+                head: dict[str, Any] = {"scenario": sc.name, "avoidance": sc.component("avoidance").kind, "status": "ok"}
+                head["compiled_step"] = sim.compiled_step
                 save_run(job.out_dir, sc, sim.trajectory, head | values, figures=task.figures, root=job.root)
             row["wall_time"] = time.perf_counter() - t0
             row.update(values)
