@@ -116,8 +116,9 @@ def test_plugins_json_lists_components_with_params(usvlab_cmd):
     ilos = next(c for c in data["guidance"] if c["kind"] == "ilos")
     assert ilos["package"] == "usvlab-ilos"
     families = {"plant", "traffic", "guidance", "avoidance", "controller", "disturbance", "metric", "generator", "executor"}
-    assert set(data) == families
+    assert set(data) == families | {"reward"}
     assert {c["kind"] for c in data["executor"]} == {"local", "dask"}
+    assert {c["kind"] for c in data["reward"]} == {"path", "colreg"}
 
 
 def test_listings_read_as_a_newcomer_expects(usvlab_cmd, tmp_path):
