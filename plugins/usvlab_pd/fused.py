@@ -125,17 +125,18 @@ class FossenPDLOSStep:
         )
         self._command = np.zeros(3)
         self._out = np.zeros((3, 3))
+        g = guidance.params  # a component's parameters do not change
+        self._los = (g.acceptance_radius**2, g.switch_on_passing, g.lookahead, g.after_last == "stop")
 
     def guide(self, t: float, eta: Array, nu: Array, dt: float) -> GuidanceCommand:
         """The LOS law's update and command at ``t`` (a waypoint switch by the law's own update)."""
         law, out = self.guidance, self._command
-        p = law.params
         x, y = float(eta[0]), float(eta[1])
-        radius2, passing, lookahead = p.acceptance_radius**2, p.switch_on_passing, p.lookahead
+        radius2, passing, lookahead, stops = self._los
         if _los(law.route, law.active_leg, law.finished, x, y, radius2, passing, lookahead, out):
             law.update(t, eta, nu, dt)
             _los(law.route, law.active_leg, True, x, y, radius2, passing, lookahead, out)
-        stop = law.finished and p.after_last == "stop"
+        stop = stops and law.finished
         return GuidanceCommand(
             np.array([0.0 if stop else law.speed]), np.array([out[0]]), np.zeros(1), np.array([out[1]]), np.array([out[2]])
         )

@@ -276,7 +276,19 @@ def observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
 class _Episode:
     """What one episode is made of, built afresh by every :meth:`Simulation.reset` (nothing is reused)."""
 
-    __slots__ = ("chart", "edges", "environment", "error", "grounded", "obstacles", "rec", "scenario", "traffic", "vessel")
+    __slots__ = (
+        "chart",
+        "edges",
+        "environment",
+        "error",
+        "grounded",
+        "obstacles",
+        "reacts",
+        "rec",
+        "scenario",
+        "traffic",
+        "vessel",
+    )
 
     def __init__(self, scenario: Scenario, registry: Registry, seed: int) -> None:
         rng = np.random.default_rng(seed)
@@ -285,6 +297,7 @@ class _Episode:
         self.chart = chart_of(scenario)
         self.edges = self.chart.edges if len(self.chart) else None
         self.traffic = traffic_model(scenario, registry, rng, self.environment, self.chart)
+        self.reacts = type(self.traffic).advance is not TrafficModel.advance
         self.vessel = own_vessel(scenario, registry, rng, self.environment, self.chart)
         self.rec = Recorder(tuple(o.name for o in scenario.obstacles), self.environment, self.edges is not None)
         self.obstacles = observe(self.traffic, 0.0, len(self.rec.names))
@@ -408,7 +421,8 @@ class Simulation:
             if grounded or k == self._last or (self._stop_at_goal and vessel.guidance.finished):
                 self._wall, self._done = time.perf_counter() - self._wall0, True
             else:
-                call("traffic", t, ep.traffic.advance, t, self._dt, vessel.eta, vessel.nu, given=TRAFFIC_INPUTS)
+                if ep.reacts:  # a closed-form model (no advance of its own) has nothing to do here
+                    call("traffic", t, ep.traffic.advance, t, self._dt, vessel.eta, vessel.nu, given=TRAFFIC_INPUTS)
                 vessel.advance(t)
                 if not ep.environment.calm:
                     call("disturbance", t, ep.environment.advance, t, self._dt)
