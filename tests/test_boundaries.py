@@ -979,3 +979,29 @@ def test_stand_on_trigger_exact_edges():
     assert act(25.0, 1.0, 31.0, across)
     # opening (t_CPA < 0) and out of range: does not act even with d_CPA < d_min
     assert not act(25.0, 1.0, 200.0, np.array([[-100.0, 20.0]]))
+
+
+_xy = st.tuples(st.floats(-500.0, 500.0), st.floats(-500.0, 500.0))
+_v = st.tuples(st.floats(-8.0, 8.0), st.floats(-8.0, 8.0))
+
+
+@given(
+    st.lists(st.tuples(_xy, _v, st.floats(0.0, 60.0)), min_size=1, max_size=20),
+    st.lists(st.tuples(_xy, _v), min_size=0, max_size=8),
+    st.floats(0.0, 120.0),
+)
+def test_the_escape_distance_kernel_is_the_numpy_expression(candidates, obstacles, horizon):
+    p_i = np.array([c[0] for c in candidates], dtype=float)
+    v_i = np.array([c[1] for c in candidates], dtype=float)
+    t_i = np.array([c[2] for c in candidates], dtype=float)
+    p_b = np.array([o[0] for o in obstacles], dtype=float).reshape(-1, 2)
+    v_b = np.array([o[1] for o in obstacles], dtype=float).reshape(-1, 2)
+    got = kernels.distance_after(p_i, v_i, t_i, p_b, v_b, horizon)
+    t_end = t_i[:, None] + horizon
+    p_obs = p_b[None, :, :] + v_b[None, :, :] * t_end[..., None]
+    p_own = p_i[:, None, :] + v_i[:, None, :] * horizon
+    if len(obstacles) == 0:
+        assert np.isinf(got).all()
+        return
+    expected = np.hypot(*(p_own - p_obs).transpose(2, 0, 1)).min(axis=1)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)

@@ -165,3 +165,33 @@ def free_velocities(
         out,
     )
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _distance_after(p_i: Array, v_i: Array, t_i: Array, p_b: Array, v_b: Array, horizon: float, out: Array) -> None:
+    n, m = p_i.shape[0], p_b.shape[0]
+    for i in range(n):
+        t_end = t_i[i] + horizon
+        ox, oy = p_i[i, 0] + v_i[i, 0] * horizon, p_i[i, 1] + v_i[i, 1] * horizon
+        nearest = math.inf
+        for j in range(m):
+            d = math.hypot(ox - (p_b[j, 0] + v_b[j, 0] * t_end), oy - (p_b[j, 1] + v_b[j, 1] * t_end))
+            if d < nearest:
+                nearest = d
+        out[i] = nearest
+
+
+def distance_after(p_i: Array, v_i: Array, t_i: Array, p_b: Array, v_b: Array, horizon: float) -> Array:
+    """Per candidate ``(n,)``, the distance (m) to the nearest obstacle ``horizon`` s after its manoeuvre: the own
+    ship from ``p_i`` at ``t_i`` on with ``v_i``, each obstacle from ``p_b`` at 0 with ``v_b`` (``inf`` without any)."""
+    out = np.empty(p_i.shape[0])
+    _distance_after(
+        np.ascontiguousarray(p_i, dtype=np.float64),
+        np.ascontiguousarray(v_i, dtype=np.float64),
+        np.ascontiguousarray(t_i, dtype=np.float64),
+        np.ascontiguousarray(p_b, dtype=np.float64),
+        np.ascontiguousarray(v_b, dtype=np.float64),
+        float(horizon),
+        out,
+    )
+    return out
