@@ -115,8 +115,8 @@ def test_plugins_json_lists_components_with_params(usvlab_cmd):
     } in los["params"]
     ilos = next(c for c in data["guidance"] if c["kind"] == "ilos")
     assert ilos["package"] == "usvlab-ilos"
-    families = {"plant", "traffic", "guidance", "avoidance", "controller", "disturbance", "metric", "generator", "executor"}
-    assert set(data) == families | {"reward"}
+    families = {"plant", "traffic", "guidance", "avoidance", "controller", "sensor", "tracker", "disturbance"}
+    assert set(data) == families | {"metric", "generator", "executor", "reward"}
     assert {c["kind"] for c in data["executor"]} == {"local", "dask"}
     assert {c["kind"] for c in data["reward"]} == {"path", "colreg"}
 

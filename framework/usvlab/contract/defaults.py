@@ -16,6 +16,8 @@ FAMILY_DEFAULTS: dict[str, str] = {
     "guidance": "los",
     "avoidance": "none",
     "controller": "pd",
+    "sensor": "ground_truth",
+    "tracker": "none",
     "metric": "core",
     "generator": "colreg",
     "executor": "local",

@@ -26,6 +26,7 @@ from .defaults import FAMILY_DEFAULTS
 from .environment import Disturbance
 from .extensions import Executor, Metric, ScenarioGenerator
 from .learning import Reward
+from .sensing import Sensor, Tracker
 
 
 @dataclass(frozen=True)
@@ -104,8 +105,28 @@ FAMILIES: dict[str, Family] = {
             "motion control: forces from the reference",
             "check_controller",
         ),
+        Family(
+            "sensor",
+            Sensor,
+            hookspecs.usvlab_register_sensors,
+            FAMILY_DEFAULTS["sensor"],
+            "what the own ship measures of the other vessels: AIS, radar",
+            "check_sensor",
+        ),
+        Family(
+            "tracker",
+            Tracker,
+            hookspecs.usvlab_register_trackers,
+            FAMILY_DEFAULTS["tracker"],
+            "from measurements to the tracks the avoidance policy sees",
+            "check_tracker",
+        ),
     )
 }
+
+#: The families between the true traffic and the own ship's policy (:mod:`usvlab.contract.sensing`): their
+#: defaults are the exact truth, left out of a scenario's key.
+SENSING_FAMILIES: tuple[str, ...] = ("sensor", "tracker")
 
 #: The families of the world around the vessels: a scenario lists any number of each, under
 #: ``components.<field>`` (``field`` below), and they superpose.  ``default`` is empty: none.

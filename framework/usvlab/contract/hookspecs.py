@@ -39,6 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .environment import Disturbance
     from .extensions import Executor, Metric, ScenarioGenerator
     from .learning import Reward
+    from .sensing import Sensor, Tracker
 
 PROJECT = "usvlab"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -80,6 +81,24 @@ def usvlab_register_avoidance(register: Callable[[type[AvoidancePolicy]], None])
 @hookspec
 def usvlab_register_controllers(register: Callable[[type[Controller]], None]) -> None:
     """Register motion controllers, subclasses of :class:`usvlab.Controller`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_sensors(register: Callable[[type[Sensor]], None]) -> None:
+    """Register sensors (what the own ship measures of the other vessels), subclasses of
+    :class:`usvlab.contract.sensing.Sensor`.
+
+    Called once when a registry is built.
+    """
+
+
+@hookspec
+def usvlab_register_trackers(register: Callable[[type[Tracker]], None]) -> None:
+    """Register trackers (from measurements to the tracks a policy sees), subclasses of
+    :class:`usvlab.contract.sensing.Tracker`.
 
     Called once when a registry is built.
     """

@@ -41,7 +41,7 @@ from pydantic import (
 
 from ..contract.components import VesselState
 from ..contract.errors import ConfigError, UnknownComponentError
-from ..contract.families import FAMILIES, WORLD, WORLD_FIELDS
+from ..contract.families import FAMILIES, SENSING_FAMILIES, WORLD, WORLD_FIELDS
 from ..contract.names import safe_name
 from ..contract.storage import atomic_write_text
 from .registry import Registry, default_registry
@@ -952,6 +952,7 @@ def resolve_scenario(
             if resolved is not None:
                 spec.params = resolved["params"]
     problems += _unused_waypoints(scenario, registry)
+    problems += _sensing_problems(scenario, registry)
     problems += _land_problems(scenario, registry)
     if problems:
         raise ConfigError(source, problems)
@@ -1041,6 +1042,27 @@ def _land_problems(scenario: Scenario, registry: Registry) -> list[tuple[str, st
     return world_problems(chart, points, radii)
 
 
+def _sensing_problems(scenario: Scenario, registry: Registry) -> list[tuple[str, str]]:
+    """A tracker that passes states through paired with a sensor that does not give states (unlabelled detections,
+    no velocity): refused, naming the trackers that can take the sensor's measurements."""
+    sensor, tracker = scenario.component("sensor").kind, scenario.component("tracker").kind
+    try:
+        sensor_cls, tracker_cls = registry.get("sensor", sensor), registry.get("tracker", tracker)
+    except UnknownComponentError:
+        return []  # reported already
+    if getattr(sensor_cls, "gives_states", True) or not getattr(tracker_cls, "needs_states", False):
+        return []
+    able = [k for k in registry.names("tracker") if not getattr(registry.get("tracker", k), "needs_states", False)]
+    return [
+        (
+            "components.tracker.kind",
+            f"tracker {tracker!r} passes complete, labelled states through, and sensor {sensor!r} gives measurements "
+            f"without identity or velocity (components.sensor.kind); choose a tracker that associates and estimates "
+            f"them: {', '.join(able) or 'none is installed'}",
+        )
+    ]
+
+
 def _unused_waypoints(scenario: Scenario, registry: Registry) -> list[tuple[str, str]]:
     """Obstacle waypoints under a traffic model that ignores them (they would be silently unused)."""
     kind = scenario.component("traffic").kind
@@ -1100,7 +1122,8 @@ def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
     fields ``exclude``), 16 hex digits.
 
     The world's fields (disturbances, static obstacles, origin, estimation) are part of the key
-    only where they differ from calm open water.
+    only where they differ from calm open water, the sensor and the tracker only where they differ
+    from the exact truth (``ground_truth`` and ``none``, the families' defaults).
     """
     data = scenario.model_dump(mode="json", exclude=exclude)
     for key, calm in _CALM_WORLD.items():
@@ -1114,5 +1137,8 @@ def config_hash(scenario: Scenario, exclude: set[str] | None = None) -> str:
         for field in WORLD_FIELDS.values():
             if comps.get(field) == []:
                 comps.pop(field)
+        for family in SENSING_FAMILIES:  # the exact truth: the key it had before sensing existed
+            if comps.get(family) == {"kind": FAMILIES[family].default, "params": {}}:
+                comps.pop(family)
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -1,8 +1,10 @@
 """A simulation stepped one sampling period at a time: :class:`Simulation`.
 
-Per step ``k`` at ``t = k T``: the traffic is observed, the own ship decides (guidance ->
-avoidance -> controller, :meth:`usvlab.sim.vessel.ClosedLoopVessel.decide`), the step is
-recorded, reactive traffic advances, and the own ship's plant is integrated.  Deterministic
+Per step ``k`` at ``t = k T``: the traffic is observed, the own ship's sensor measures it and its
+tracker updates the tracks the policy sees (:class:`Sensing`; skipped with the defaults, which
+are the exact truth), the own ship decides (guidance -> avoidance -> controller,
+:meth:`usvlab.sim.vessel.ClosedLoopVessel.decide`), the step is recorded (the truth, and the
+tracks beside it), reactive traffic advances, and the own ship's plant is integrated.  Deterministic
 for a given scenario and seed (all randomness comes from a generator seeded with
 ``scenario.seed``, or the seed given to :meth:`Simulation.reset`).
 
@@ -22,6 +24,7 @@ trajectory table (:class:`Recorder`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -32,8 +35,10 @@ import pandas as pd
 from ..contract.components import Array, AvoidanceDecision, Obstacles, TrafficContext, TrafficModel, VesselState
 from ..contract.environment import Chart, Disturbance
 from ..contract.errors import SimulationError, UsvlabError
+from ..contract.families import FAMILIES, SENSING_FAMILIES
 from ..contract.kinematics import wrap_angle
 from ..contract.land import point_distance
+from ..contract.sensing import TRACK_FIELDS, Measurements, Sensor, Tracker, Tracks, track_column
 from ..contract.trajectory import compute_metrics, obstacle_column
 from .config import Scenario
 from .environment import Environment
@@ -46,6 +51,7 @@ from .vessel import (
     build_vessel,
     call,
     describe,
+    readonly,
     readonly_obstacles,
     vessel_factory,
 )
@@ -81,6 +87,8 @@ class Recorder:
         self.targets: list[str] = []
         self.positions: list[list[list[float]]] = []  # per step (m, 2), copied: a model may reuse its arrays
         self.velocities: list[list[list[float]]] = []
+        #: per step, the tracks the policy saw ``{id: (x, y, course, speed, position_std)}``; ``None``: the truth itself
+        self.tracks: list[dict[str, tuple[float, ...]]] | None = None
 
     @property
     def n(self) -> int:
@@ -118,6 +126,32 @@ class Recorder:
                 part = parts[i] if i < len(parts) else None
                 row += [0.0, 0.0, 0.0] if part is None else np.asarray(part, dtype=float)[0].tolist()
             self.env_rows.append(row)
+
+    def record_tracks(self, tracks: Obstacles) -> None:
+        """Append the tracks the policy saw at the step just recorded (the sensing layer is on)."""
+        if self.tracks is None:
+            self.tracks = []
+        p, v = tracks.position.tolist(), tracks.velocity.tolist()
+        cov = getattr(tracks, "position_cov", None)
+        std = [0.0] * len(p) if cov is None else np.sqrt(0.5 * np.trace(cov, axis1=1, axis2=2)).tolist()
+        self.tracks.append(
+            {
+                name: (x, y, math.atan2(ve, vn), math.hypot(vn, ve), sd)
+                for name, (x, y), (vn, ve), sd in zip(tracks.names, p, v, std)
+            }
+        )
+
+    def _track_columns(self, cols: dict[str, Any], n: int) -> None:
+        """``tracks`` (how many the policy saw) and ``track.<id>.<field>`` per track ever held (NaN while it is not)."""
+        if self.tracks is None:
+            return
+        steps = self.tracks[:n]
+        cols["tracks"] = np.array([len(s) for s in steps], dtype=np.int32)
+        ids = list(dict.fromkeys(name for s in steps for name in s))
+        for name in ids:
+            values = np.array([s.get(name, (math.nan,) * len(TRACK_FIELDS)) for s in steps], dtype=float).reshape(n, -1)
+            for j, field in enumerate(TRACK_FIELDS):
+                cols[track_column(name, field)] = values[:, j]
 
     def _world_columns(self, cols: dict[str, Any], data: Array) -> None:
         """``sog``, ``cog`` (over ground), and with a disturbance the current and each load; with land, the distance to it."""
@@ -164,6 +198,7 @@ class Recorder:
                 }
                 for field in OBSTACLE_FIELDS:
                     cols[obstacle_column(name, field)] = values[field]
+        self._track_columns(cols, n)
         front = ["t", *OWN_COLUMNS, "u_d", "psi_d", "mode", "avoiding", "cross_track_error"]
         return pd.DataFrame(cols)[front + [c for c in cols if c not in front]]
 
@@ -233,6 +268,98 @@ def traffic_model(
     return traffic
 
 
+SENSING_INPUTS = "the own ship's state eta, nu, the true traffic or the measurements"
+
+
+class Sensing:
+    """The own ship's sensor and tracker for one run: the truth measured, the measurements tracked, both checked.
+
+    Parameters
+    ----------
+    sensor, tracker
+        The scenario's components (reset here).
+    names
+        The traffic's vessel names, in the truth's order.
+    seed
+        The run's seed: the sensor's and the tracker's generators are drawn from it on streams of their own.
+    dt
+        The sampling period (s).
+    """
+
+    def __init__(self, sensor: Sensor, tracker: Tracker, names: tuple[str, ...], seed: int, dt: float) -> None:
+        self.sensor, self.tracker = sensor, tracker
+        call("sensor", 0.0, sensor.reset, names, np.random.default_rng([seed, 0x5E45]), dt)
+        call("tracker", 0.0, tracker.reset, np.random.default_rng([seed, 0x7AC4]), dt)
+        #: the measurements of the last sample
+        self.measurements: Measurements = Measurements.empty(0.0)
+
+    def see(self, t: float, eta: Array, nu: Array, truth: Obstacles) -> Obstacles:
+        """The tracks the policy sees at ``t`` (s): the sensor measures ``truth``, the tracker updates; read-only views."""
+        m = call("sensor", t, self.sensor.measure, t, eta, nu, readonly_obstacles(truth), given=SENSING_INPUTS)
+        if not isinstance(m, Measurements):
+            raise SimulationError(f"measure() returned {type(m).__name__}, expected Measurements", time=t, component="sensor")
+        k = len(m.labels)
+        shapes = [np.shape(a) for a in (m.time, m.position, m.position_cov, m.velocity, m.velocity_cov, m.length)]
+        if shapes != [(k,), (k, 2), (k, 2, 2), (k, 2), (k, 2, 2), (k,)]:
+            raise SimulationError(
+                f"measure() gave {k} labels and arrays of shapes {shapes}, expected (k,), (k, 2), (k, 2, 2), (k, 2), "
+                "(k, 2, 2), (k,)",
+                time=t,
+                component="sensor",
+            )
+        if k and not (np.isfinite(m.position).all() and np.isfinite(m.time).all() and (m.time <= t + 1e-9).all()):
+            raise SimulationError(
+                "measure() gave non-finite positions or times, or a time of validity after the sample", time=t, component="sensor"
+            )
+        self.measurements = seen = Measurements(
+            float(t),
+            tuple(m.labels),
+            readonly(m.time),
+            readonly(m.position),
+            readonly(m.position_cov),
+            readonly(m.velocity),
+            readonly(m.velocity_cov),
+            readonly(m.length),
+            bool(m.scanned),
+        )
+        tracks = call("tracker", t, self.tracker.update, t, seen, eta, nu, given=SENSING_INPUTS)
+        return self._checked(t, tracks)
+
+    @staticmethod
+    def _checked(t: float, tracks: Any) -> Obstacles:
+        if not isinstance(tracks, Obstacles):
+            raise SimulationError(f"update() returned {type(tracks).__name__}, expected Tracks", time=t, component="tracker")
+        m = len(tracks.names)
+        try:
+            shapes = [np.shape(tracks.position), np.shape(tracks.velocity), np.shape(tracks.length)]
+            finite = bool(np.isfinite(tracks.position).all() and np.isfinite(tracks.velocity).all())
+        except TypeError:
+            shapes, finite = [], False
+        if shapes != [(m, 2), (m, 2), (m,)] or not finite or len(set(tracks.names)) != m:
+            raise SimulationError(
+                f"update() gave {m} track ids and positions, velocities, lengths of shapes {shapes}: expected unique ids, "
+                f"finite ({m}, 2), ({m}, 2), ({m},)",
+                time=t,
+                component="tracker",
+            )
+        if isinstance(tracks, Tracks):
+            tracks = dataclasses.replace(
+                tracks, position_cov=readonly(tracks.position_cov), velocity_cov=readonly(tracks.velocity_cov)
+            )
+        return readonly_obstacles(tracks)
+
+
+def sensing_of(scenario: Scenario, registry: Registry, seed: int) -> Sensing | None:
+    """The scenario's sensor and tracker for a run seeded with ``seed``; ``None`` for the exact truth (the families'
+    defaults without parameters): the policy then sees the traffic model's obstacles themselves."""
+    specs = {f: scenario.component(f) for f in SENSING_FAMILIES}
+    if all(s.kind == FAMILIES[f].default and not s.params for f, s in specs.items()):
+        return None
+    sensor = registry.build(Sensor, specs["sensor"].kind, specs["sensor"].params)
+    tracker = registry.build(Tracker, specs["tracker"].kind, specs["tracker"].params)
+    return Sensing(sensor, tracker, tuple(o.name for o in scenario.obstacles), seed, scenario.dt)
+
+
 def observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
     """The traffic at ``t`` (s), checked: an :class:`usvlab.Obstacles` of ``n_obstacles`` finite states.
 
@@ -286,6 +413,8 @@ class _Episode:
         "reacts",
         "rec",
         "scenario",
+        "sensing",
+        "tracks",
         "traffic",
         "vessel",
     )
@@ -301,6 +430,8 @@ class _Episode:
         self.vessel = own_vessel(scenario, registry, rng, self.environment, self.chart)
         self.rec = Recorder(tuple(o.name for o in scenario.obstacles), self.environment, self.edges is not None)
         self.obstacles = observe(self.traffic, 0.0, len(self.rec.names))
+        self.sensing = sensing_of(scenario, registry, seed)
+        self.tracks: Obstacles | None = None  # what the policy saw at the last step (with a sensing layer)
         self.error: SimulationError | None = None
         self.grounded: float | None = None  # the time the own ship's hull touched land
 
@@ -404,11 +535,16 @@ class Simulation:
             raise UsvlabError(self._why_no_step())
         t, vessel, obstacles = self._t, ep.vessel, ep.obstacles
         try:
+            seen = obstacles
+            if ep.sensing is not None:  # the policy sees the tracks; the record keeps the truth, and the tracks beside it
+                seen = ep.tracks = ep.sensing.see(t, vessel.eta, vessel.nu, obstacles)
             if decision is None:
-                vessel.decide(t, obstacles)
+                vessel.decide(t, seen)
             else:
-                vessel.decide(t, obstacles, self._checked(decision))
+                vessel.decide(t, seen, self._checked(decision))
             ep.rec.record(t, vessel, obstacles)
+            if ep.sensing is not None:
+                ep.rec.record_tracks(seen)
             grounded = False
             if ep.edges is not None:
                 eta = vessel.eta
@@ -504,9 +640,17 @@ class Simulation:
 
     @property
     def obstacles(self) -> Obstacles:
-        """The traffic at :attr:`time` as the policy sees it: read-only positions ``(m, 2)`` (m) and NED
-        velocities ``(m, 2)`` (m/s), lengths ``(m,)`` (m), one row per obstacle."""
+        """The true traffic at :attr:`time`: read-only positions ``(m, 2)`` (m) and NED velocities ``(m, 2)``
+        (m/s), lengths ``(m,)`` (m), one row per obstacle.  With the default sensing (``ground_truth``,
+        ``none``) this is what the policy sees; otherwise it sees :attr:`tracks`."""
         return readonly_obstacles(self._live().obstacles)
+
+    @property
+    def tracks(self) -> Obstacles:
+        """What the policy saw at the last :meth:`step`: the tracker's :class:`usvlab.contract.sensing.Tracks`
+        (track ids, estimates, covariances); with the default sensing, the truth at :attr:`time`."""
+        ep = self._live()
+        return readonly_obstacles(ep.obstacles) if ep.sensing is None or ep.tracks is None else ep.tracks
 
     @property
     def modes(self) -> tuple[str, ...]:

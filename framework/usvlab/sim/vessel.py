@@ -396,7 +396,9 @@ class ClosedLoopVessel:
         t
             Simulated time (s).
         obstacles
-            The traffic at ``t`` (the policy sees read-only views of it).
+            The traffic at ``t`` as the own ship knows it (the policy sees read-only views of it): the truth,
+            or the tracks of the own ship's sensor and tracker (:class:`usvlab.contract.sensing.Tracks`,
+            which carry covariances).
         override
             A decision to use instead of the policy's (the policy is not asked at this sample;
             the guidance law still updates and guides, the controller turns it into forces).

@@ -36,6 +36,7 @@ from ..contract.families import ALL_FAMILIES, FAMILIES
 from ..contract.integrators import INTEGRATORS
 from ..contract.learning import Reward, RewardEpisode, RewardStep
 from ..contract.rollout import ReferenceRollout
+from ..contract.sensing import Measurements, Sensor, Tracker
 from ..sim.config import resolve_scenario
 from ..sim.engine import simulate
 from ..sim.registry import Registry
@@ -489,7 +490,7 @@ def check_generator(obj: Component, rng: np.random.Generator, registry: Registry
 
 def _check_closed_loop(registry: Registry, family: str, kind: str) -> Problems:
 
-    data = {**REFERENCE_SCENARIO, "components": {family: {"kind": kind}}}
+    data = {**REFERENCE_SCENARIO, "components": {family: {"kind": kind}, **sensing_partner(registry, family, kind)}}
     try:
         sc = resolve_scenario(data, source=f"conformance scenario with {family} {kind!r}", registry=registry)
         a = simulate(sc, registry).trajectory
@@ -499,6 +500,110 @@ def _check_closed_loop(registry: Registry, family: str, kind: str) -> Problems:
     if not a.drop(columns="mode").equals(b.drop(columns="mode")) or not (a["mode"] == b["mode"]).all():
         return ["two closed-loop runs of the same scenario differ (not deterministic)"]
     return []
+
+
+def _sensing_truth(t: float) -> Obstacles:
+    """The true traffic sensors and trackers are checked on at ``t`` (s): two vessels, one turning, one 2 km away."""
+    turn = 0.05 * t
+    return Obstacles(
+        ("A", "B"),
+        np.array([[120.0 + 3.0 * t, 10.0], [2000.0, 50.0 - 2.0 * t]]),
+        np.array([[3.0 * np.cos(turn), 3.0 * np.sin(turn)], [0.0, -2.0]]),
+        np.array([8.0, 12.0]),
+    )
+
+
+def _measure_run(sensor: Sensor, seed: int, steps: int = 60, dt: float = 0.5) -> list[Measurements]:
+    sensor.reset(("A", "B"), np.random.default_rng(seed), dt)
+    eta, nu = np.array([0.0, 0.0, 0.1]), np.array([3.0, 0.0, 0.0])
+    return [sensor.measure(k * dt, eta, nu, _sensing_truth(k * dt)) for k in range(steps)]
+
+
+def _measurements_problem(m: object, t: float, gives_states: bool) -> str | None:
+    """What is wrong with one sample's measurements (``None``: consistent)."""
+    if not isinstance(m, Measurements):
+        return f"measure() returned {type(m).__name__}, expected usvlab.contract.sensing.Measurements"
+    k = len(m.labels)
+    shapes = [np.shape(a) for a in (m.time, m.position, m.position_cov, m.velocity, m.velocity_cov, m.length)]
+    if shapes != [(k,), (k, 2), (k, 2, 2), (k, 2), (k, 2, 2), (k,)]:
+        return f"measure() at t = {t:g} s: {k} labels and arrays of shapes {shapes}"
+    if k and not (np.isfinite(m.position).all() and np.isfinite(m.time).all() and (m.time <= t + 1e-9).all()):
+        return f"measure() at t = {t:g} s: non-finite positions or times, or a time of validity after the sample"
+    if not set(m.labels) <= {"", "A", "B"}:
+        return f"measure() labels {sorted(set(m.labels))} are neither '' (unlabelled) nor the vessels' names"
+    if gives_states and k and (not all(m.labels) or not np.isfinite(m.velocity).all()):
+        return "gives_states is set, but a measurement is unlabelled or has no velocity"
+    return None
+
+
+def check_sensor(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A sensor: consistent :class:`Measurements` (shapes, finite, valid no later than the sample, labels the vessels'
+    names or ``''``; labelled states if it says it gives them) over a run, the same again from the same seed."""
+    assert isinstance(obj, Sensor)
+    first = _measure_run(obj, 7)
+    for k, m in enumerate(first):
+        problem = _measurements_problem(m, k * 0.5, type(obj).gives_states)
+        if problem:
+            return [problem]
+    again = _measure_run(type(obj)(obj.params), 7)
+    same = all(
+        a.labels == b.labels and all(np.array_equal(x, y, equal_nan=True) for x, y in zip(_arrays(a), _arrays(b)))
+        for a, b in zip(first, again)
+    )
+    return [] if same else ["the same seed gave other measurements (all randomness must come from reset's rng)"]
+
+
+def _arrays(m: Measurements) -> tuple[np.ndarray, ...]:
+    return (m.time, m.position, m.position_cov, m.velocity, m.velocity_cov, m.length)
+
+
+def _tracker_input(t: float, labelled: bool) -> Measurements:
+    """Measurements of the two vessels of :func:`_sensing_truth` at ``t``: labelled states, or unlabelled positions."""
+    truth = _sensing_truth(t)
+    cov = np.broadcast_to(4.0 * np.eye(2), (2, 2, 2))
+    if labelled:
+        return Measurements.of(
+            t, truth.names, [t, t], truth.position, cov, truth.velocity, 0.01 * cov, truth.length, scanned=True
+        )
+    return Measurements.of(t, ("", ""), [t, t], truth.position, cov, scanned=True)
+
+
+def check_tracker(obj: Component, rng: np.random.Generator, registry: Registry) -> Problems:
+    """A tracker: over a run of measurements of two vessels (labelled states; also unlabelled positions unless it
+    needs states) it returns :class:`usvlab.Obstacles` of unique ids with finite ``(m, 2)``, ``(m, 2)``, ``(m,)``
+    arrays, holds the two vessels within 20 m at the end, and does the same again when reset."""
+    assert isinstance(obj, Tracker)
+    cases = (True,) if type(obj).needs_states else (True, False)
+    eta, nu = np.array([0.0, 0.0, 0.1]), np.array([3.0, 0.0, 0.0])
+    for labelled in cases:
+        runs = []
+        for _ in range(2):
+            obj.reset(np.random.default_rng(3), 0.5)
+            out = [obj.update(k * 0.5, _tracker_input(k * 0.5, labelled), eta, nu) for k in range(40)]
+            runs.append(out)
+        what = "labelled states" if labelled else "unlabelled positions"
+        for k, o in enumerate(runs[0]):
+            if not isinstance(o, Obstacles):
+                return [f"update() returned {type(o).__name__} on {what}, expected Tracks (usvlab.Obstacles)"]
+            m = len(o.names)
+            shapes = [np.shape(o.position), np.shape(o.velocity), np.shape(o.length)]
+            if shapes != [(m, 2), (m, 2), (m,)] or len(set(o.names)) != m or not np.isfinite(o.position).all():
+                return [f"update() at t = {k * 0.5:g} s on {what}: {m} ids, shapes {shapes}, or repeated ids or non-finite"]
+        last, truth = runs[0][-1], _sensing_truth(39 * 0.5)
+        if len(last) != 2 or not all(np.min(np.hypot(*(last.position - p).T)) < 20.0 for p in truth.position):
+            return [f"after 20 s of measurements of two vessels on {what} the tracks are not the two vessels: {last.names}"]
+        if [o.position.tolist() for o in runs[0]] != [o.position.tolist() for o in runs[1]]:
+            return [f"two runs on the same {what} after reset() differ (not deterministic)"]
+    return []
+
+
+def sensing_partner(registry: Registry, family: str, kind: str) -> dict[str, dict[str, str]]:
+    """The other sensing component a closed-loop check of ``kind`` needs: a tracker that takes a sensor's unlabelled
+    detections (the first registered), or nothing (the family's default fits)."""
+    if family != "sensor" or getattr(registry.get(family, kind), "gives_states", True):
+        return {}
+    able = [k for k in registry.names("tracker") if not getattr(registry.get("tracker", k), "needs_states", False)]
+    return {"tracker": {"kind": able[0]}} if able else {}
 
 
 def check_all(registry: Registry) -> dict[tuple[str, str], Problems]:
