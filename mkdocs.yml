@@ -39,6 +39,7 @@ nav:
       - Disturbance models: disturbances.md
       - Land and charts: land.md
       - Published vessels: vessels.md
+      - Sensors and trackers: sensing.md
   - Learning methods:
       - Gymnasium environments and trained policies: learning.md
       - Rewards: rewards.md

@@ -1,15 +1,15 @@
 """The tracker ``kalman``: a constant-velocity Kalman filter per track (filterpy), with association and track management.
 
 Each track is a :class:`filterpy.kalman.KalmanFilter` on the state ``[north, east, v_north, v_east]`` with the
-discrete white-noise-acceleration model of intensity ``process_noise`` (Bar-Shalom, Li and Kirubarajan 2001,
-sec. 6.3.2).  A labelled measurement (AIS) updates the track of its label (position and velocity); an
-unlabelled one (radar, position only) is associated with the unlabelled tracks by global nearest neighbour
-(the assignment of least total squared Mahalanobis distance, scipy's ``linear_sum_assignment``) inside a
-chi-square gate.  A detection no track takes starts a tentative track, confirmed after ``confirm_hits``
-detections within its first ``confirm_window`` scans and dropped as soon as it can no longer be; a
-confirmed track is deleted after ``max_misses`` scans in a row without a detection, and any track after
-``max_age`` seconds without one.  The policy sees the confirmed tracks, predicted to the present, with
-their covariances.
+continuous white-noise-acceleration model of intensity ``process_noise`` (Bar-Shalom, Li and Kirubarajan,
+*Estimation with Applications to Tracking and Navigation*, 2001, ch. 6). A labelled measurement (AIS) updates the
+track of its label (position and velocity); an unlabelled one (radar, position only) is associated with the
+unlabelled tracks by global nearest neighbour (the assignment of least total squared Mahalanobis distance, scipy's
+``linear_sum_assignment``) inside a chi-square gate. A detection no track takes starts a tentative track, confirmed
+after ``confirm_hits`` detections within its first ``confirm_window`` scans and dropped as soon as it can no longer
+be; a confirmed track is deleted after ``max_misses`` scans in a row without a detection, and any track after
+``max_age`` seconds without one. The policy sees the confirmed tracks, predicted to the present, with their
+covariances.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def transition(dt: float) -> Array:
 
 
 def process_noise(dt: float, q: float) -> Array:
-    """The discrete white-noise-acceleration covariance over ``dt`` (s) of intensity ``q`` (m^2/s^3), ``(4, 4)``."""
+    """The process noise over ``dt`` (s) of a continuous white-noise acceleration of intensity ``q`` (m^2/s^3), ``(4, 4)``."""
     a, b, c = dt**3 / 3.0, dt**2 / 2.0, dt
     block = q * np.array([[a, b], [b, c]])
     Q = np.zeros((4, 4))
@@ -198,7 +198,7 @@ class KalmanTracker(Tracker):
     def _two_point(tr: Track, m: Measurements, i: int, dt: float) -> None:
         """Start ``tr``'s state afresh from its first detection and detection ``i``, ``dt`` (s) later: the position of
         the second, the velocity of their difference, and the covariance that follows from the two detections' noise
-        (Bar-Shalom, Li and Kirubarajan 2001, sec. 5.5.3)."""
+        (two-point differencing)."""
         first, R0 = tr.first
         z, R = m.position[i], m.position_cov[i]
         tr.kf.x = np.concatenate([z, (z - first) / dt]).reshape(4, 1)

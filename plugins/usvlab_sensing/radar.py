@@ -3,7 +3,7 @@
 At every scan (every ``scan_period`` seconds from ``t = 0``) each vessel within ``max_range`` of the
 own ship is detected with probability ``detection_probability``; a detection is its true range and
 bearing with Gaussian noise, given in NED with the noise covariance of the linearised polar-to-
-Cartesian conversion (Bar-Shalom, Li and Kirubarajan 2001, sec. 10.4.3).  A scan may add clutter: a
+Cartesian conversion (the converted measurements of Bar-Shalom, Li and Kirubarajan 2001).  A scan may add clutter: a
 Poisson number (mean ``clutter_rate``) of false detections spread uniformly over the covered disk.
 Every detection of a scan is valid at the scan's time; none carries an identity or a velocity.
 """
