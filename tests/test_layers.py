@@ -13,6 +13,7 @@ RINGS = ("contract", "sim", "study", "app")
 BUILTIN_KINDS = {
     "pvo", "vo", "sbg_srf", "fossen3dof", "pd", "los", "constant_velocity", "reactive", "core", "colregs", "colreg",
     "random_encounters", "cpa_at_onset", "efficiency", "control_effort", "initial_geometry", "local", "dask",
+    "ground_truth", "ais", "radar", "kalman",
 }  # fmt: skip
 MAX_LINES = 60
 

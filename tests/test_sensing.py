@@ -103,12 +103,17 @@ def _ais_times(params, speed, turn_rate, steps=1200, dt=0.1):
 
 
 @settings(max_examples=25, deadline=None)
-@given(knots=st.floats(0.5, 40.0), turning=st.booleans(), ais_class=st.sampled_from(["A", "B"]))
-def test_ais_reports_at_the_itu_r_m1371_intervals(knots, turning, ais_class):
-    rate = math.radians(3.0) if turning else 0.0  # 3 deg/s: above the default 1 deg/s threshold
+@given(
+    knots=st.floats(0.5, 40.0),
+    turn_deg=st.one_of(st.floats(0.0, 0.9), st.floats(1.1, 8.0)),  # deg/s, either side of the 1 deg/s threshold
+    ais_class=st.sampled_from(["A", "B"]),
+)
+def test_ais_reports_at_the_itu_r_m1371_intervals(knots, turn_deg, ais_class):
+    rate, turning = math.radians(turn_deg), turn_deg > 1.0
+    kn = knots * KNOT / KNOT  # the speed as the sensor sees it, in knots (to the last bit)
     expected = {
-        "A": (10.0, 10.0 / 3.0) if knots <= 14 else (6.0, 2.0) if knots <= 23 else (2.0, 2.0),
-        "B": (180.0, 180.0) if knots <= 2 else (30.0, 30.0),
+        "A": (10.0, 10.0 / 3.0) if kn <= 14 else (6.0, 2.0) if kn <= 23 else (2.0, 2.0),
+        "B": (180.0, 180.0) if kn <= 2 else (30.0, 30.0),
     }[ais_class][int(turning)]
     assert report_interval(ais_class, knots * KNOT, turning) == pytest.approx(expected)
     times = _ais_times({"ais_class": ais_class}, knots * KNOT, rate, steps=4000 if ais_class == "B" else 400)
