@@ -99,6 +99,8 @@ class LOSFleet:
         psi_p = np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
         e = -(eta[:, 0] - a[:, 0]) * np.sin(psi_p) + (eta[:, 1] - a[:, 1]) * np.cos(psi_p)
         course = psi_p + np.arctan(-e / self.lookahead)
-        heading = np.where((course > -math.pi) & (course <= math.pi), course, math.pi - np.mod(math.pi - course, 2 * math.pi))
+        two_pi = 2.0 * math.pi  # usvlab.wrap_angle's scalar arithmetic (C fmod), so that each row is its law's to the bit
+        wrapped = math.pi - np.fmod(np.fmod(math.pi - course, two_pi) + two_pi, two_pi)
+        heading = np.where((course > -math.pi) & (course <= math.pi), course, wrapped)
         speed = np.where(self._finished & self.stop, 0.0, self.speed)
         return GuidanceCommand(speed, heading, np.zeros(len(eta)), e, psi_p)

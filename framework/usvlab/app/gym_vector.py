@@ -333,7 +333,8 @@ class EncounterVectorEnv(gym.vector.VectorEnv[Any, np.ndarray, np.ndarray]):
             eta[:, :2] += dt * np.array([r.current for r in rows])
         self._check(eta, nu, moving)
         psi = eta[:, 2]
-        eta[:, 2] = np.where((psi > -math.pi) & (psi <= math.pi), psi, wrap_angle(psi))  # as the engine wraps
+        wrapped = math.pi - np.fmod(np.fmod(math.pi - psi, 2.0 * math.pi) + 2.0 * math.pi, 2.0 * math.pi)
+        eta[:, 2] = np.where((psi > -math.pi) & (psi <= math.pi), psi, wrapped)  # the engine's scalar wrap, row by row
         self.eta = np.where(moving[:, None], eta, self.eta)
         self.nu = np.where(moving[:, None], nu, self.nu)
         self.steps += moving
