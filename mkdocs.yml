@@ -29,6 +29,7 @@ nav:
       - usvlab.contract.extensions: reference/usvlab.contract.extensions.md
       - usvlab.contract.environment: reference/usvlab.contract.environment.md
       - usvlab.contract.learning: reference/usvlab.contract.learning.md
+      - usvlab.contract.sensing: reference/usvlab.contract.sensing.md
       - usvlab.app.gym: reference/usvlab.app.gym.md
       - usvlab.app.gym_vector: reference/usvlab.app.gym_vector.md
       - usvlab.app.marl: reference/usvlab.app.marl.md
