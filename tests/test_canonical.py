@@ -16,11 +16,17 @@ import usvlab
 CANONICAL = Path(__file__).resolve().parents[1] / "scenarios" / "canonical"
 FILES = sorted(CANONICAL.glob("*.yaml"))
 SINGLE = [f for f in FILES if "__" not in f.stem]
+#: A slower vessel on the own route, through the goal and beyond (the part ``overtaking_<pct>pct``).
+SLOWER = [f for f in FILES if f.stem.startswith("overtaking_") and "pct" in f.stem.split("__")[0]]
 D_MIN = 20.0
+#: The own ship's nominal time to its goal (600 m at 5 m/s), s.
+NOMINAL_TIME = 120.0
 #: One alteration to leave the path, at most a few corrections of it while the encounter develops
-#: (measured: at most 5, in the overtaking of a slow vessel); the return to the path is path following
-#: and not counted.  The paper-literal search made 40-480 per run on the same suite.
-MAX_ALTERATIONS = 5
+#: (measured: at most 6, overtaking two slower vessels on the route); the return to the path is path
+#: following and not counted.  The paper-literal search made 40-480 per run on the same suite.
+MAX_ALTERATIONS = 6
+#: Decisions taken from a search (a review that keeps the decision in force is not one); measured: at most 7.
+MAX_SEARCHES = 8
 
 pytestmark = pytest.mark.slow
 
@@ -51,7 +57,7 @@ def at_cpa(result, name):
 
 
 def test_the_suite_is_the_documented_one():
-    assert len(FILES) == 22 and len(SINGLE) == 9
+    assert len(FILES) == 30 and len(SINGLE) == 12 and len(SLOWER) == 8
     for f in FILES:
         assert f.read_text().startswith("# Canonical encounter"), f
 
@@ -63,7 +69,7 @@ def test_pvo_is_safe_reaches_the_goal_and_alters_course_a_few_times(pvo, path):
     assert not m.collided and m.min_distance >= D_MIN
     assert m.reached_goal and m.final_cross_track_error < 2.0
     assert 1 <= m.course_alterations <= MAX_ALTERATIONS
-    assert m.searches <= MAX_ALTERATIONS
+    assert m.searches <= MAX_SEARCHES
     assert m.command_chatter == 0
     assert not r.trajectory["avoiding"].iloc[-1]
 
@@ -87,7 +93,9 @@ def test_give_way_crossing_passes_astern_after_a_starboard_alteration(pvo, name)
     first = math.degrees(usvlab.wrap_angle(avoiding["psi_d"].iloc[0] - avoiding["guidance_psi_d"].iloc[0]))
     assert first >= 30.0 - 1e-6  # readily apparent and to starboard (rule 8, rules 14-15)
     decisions = avoiding[avoiding["searched"]]
-    assert (np.degrees(usvlab.wrap_angle(decisions["psi_d"] - decisions["psi"])) > -1.0).all()  # never to port
+    # never to port of the heading at the first risk (a course back to a parallel one is no alteration to port)
+    onset = avoiding["guidance_psi_d"].iloc[0]
+    assert (np.degrees(usvlab.wrap_angle(decisions["psi_d"] - onset)) > -1.0).all()
 
 
 @pytest.mark.parametrize("name", ["stand_on_045", "stand_on_090", "stand_on_135", "overtaken"])
@@ -104,7 +112,9 @@ def test_stand_on_vessel_keeps_course_then_does_not_turn_to_port(pvo, name):
     k, *_ = at_cpa(r, "T1")
     decisions = df.iloc[:k][df.iloc[:k]["searched"]]
     assert len(decisions) >= 1
-    port_turn = np.asarray(np.degrees(usvlab.wrap_angle(decisions["psi_d"] - decisions["psi"])) < -1.0)
+    # to port of the heading the own ship acted from (a course back towards it is no alteration to port)
+    acted_from = float(df.loc[df["avoiding"], "psi"].iloc[0])
+    port_turn = np.asarray(np.degrees(usvlab.wrap_angle(decisions["psi_d"] - acted_from)) < -1.0)
     bearing = np.degrees(
         np.mod(
             np.arctan2(decisions["obs.T1.y"] - decisions["y"], decisions["obs.T1.x"] - decisions["x"]) - decisions["psi"],
@@ -123,6 +133,38 @@ def test_overtaking_keeps_out_of_the_way_until_past_and_clear(pvo):
     last = df.index[df["avoiding"]].max()
     assert df.loc[last, "x"] > df.loc[last, "obs.T1.x"] + 10.0  # handed back only once ahead of the overtaken vessel
     assert r.metrics.min_distance >= D_MIN
+
+
+def relative_track(df, name):
+    """The own ship's position along and across the track of obstacle ``name`` (m, positive ahead, to starboard)."""
+    c = df[f"obs.{name}.course"].to_numpy()
+    dx = df["x"].to_numpy() - df[f"obs.{name}.x"].to_numpy()
+    dy = df["y"].to_numpy() - df[f"obs.{name}.y"].to_numpy()
+    return dx * np.cos(c) + dy * np.sin(c), -dx * np.sin(c) + dy * np.cos(c)
+
+
+def passed_on(df, name):
+    """The side of ``name``'s track the own ship is on while passing it (from 40 m astern to 20 m ahead of it), or
+    ``None`` if it was on both; and whether it got 20 m ahead of it."""
+    along, across = relative_track(df, name)
+    zone = (along > -40.0) & (along < 20.0) & (np.abs(across) > 1.0)
+    sides = set(np.sign(across[zone]).tolist())
+    return (sides.pop() if len(sides) == 1 else None), bool((along > 20.0).any())
+
+
+@pytest.mark.parametrize("path", SLOWER, ids=lambda p: p.stem)
+def test_a_slower_vessel_on_the_route_is_passed_on_one_side_and_the_goal_reached_in_time(pvo, path):
+    """Rule 13 to the end: past and clear of the slower vessel on one side, back to the route ahead of it, at the goal
+    within 1.5 times the nominal time."""
+    r = pvo[path.stem]
+    m, df = r.metrics, r.trajectory
+    assert m.reached_goal and m.time_to_goal is not None and m.time_to_goal <= 1.5 * NOMINAL_TIME
+    for name in [n for n, e in m.encounters.items() if e["type"] == "overtaking"]:
+        side, ahead = passed_on(df, name)
+        assert side is not None and ahead, name
+        last = df.index[df["avoiding"]].max()
+        along, _ = relative_track(df.loc[[last]], name)
+        assert along[0] >= D_MIN - 1.0 or along[0] <= 0.0, name  # not handed back alongside: past (or still astern)
 
 
 def test_roles_are_recorded_per_obstacle(pvo):

@@ -26,9 +26,15 @@ import numpy as np
 
 from usvlab import Array, AvoidanceDecision, Obstacles
 from usvlab.contract.colregs import Encounter, EncounterSectors, Role, StandOnTrigger, classify, role_of, stand_on_may_act
-from usvlab.contract.kinematics import course_velocity, ned_velocity, relative_bearing
+from usvlab.contract.cpa import collision_risk, cpa
+from usvlab.contract.kinematics import course_velocity, ned_velocity, relative_bearing, wrap_angle
 
+from .screening import GuidancePath
 from .velocity_obstacle import V1_MOVING_AWAY, partition
+
+#: A heading this far to port of the duty's reference (rad) is an alteration to port (the compliance metric's 5 deg,
+#: less a margin for the prediction).
+PORT_TOLERANCE = math.radians(3.0)
 
 #: Encounters whose give-way duties restrict the side of passing and the direction of the alteration.
 SIDE_RESTRICTED = frozenset((int(Encounter.HEAD_ON), int(Encounter.CROSSING_GIVE_WAY)))
@@ -65,12 +71,16 @@ class ObstacleRecord:
         The partition label (``V2``/``V3``) of the side it is passed on, 0 while none is chosen.
     acted
         The own ship has acted for it (its next action is a correction, not a first action).
+    heading
+        The own heading (rad) when its duty began (a give-way encounter latched, a stand-on vessel allowed to
+        act): no alteration to port is one that leaves the own heading to port of this.
     """
 
     encounter: int | None = None
     may_act: bool = False
     side: int = 0
     acted: bool = False
+    heading: float | None = None
 
 
 @dataclass(frozen=True)
@@ -137,9 +147,10 @@ class ColregDuties:
         codes = classify(eta[:2], eta[2], ned_velocity(eta, nu), o.position, o.course, o.velocity, self.settings.sectors)
         return [int(c) for c in codes]
 
-    def latch(self, eta: Array, nu: Array, obstacles: Obstacles, risk: np.ndarray) -> np.ndarray:
+    def latch(self, eta: Array, nu: Array, obstacles: Obstacles, risk: np.ndarray, reference: float | None = None) -> np.ndarray:
         """Encounter code per obstacle (``-1`` for none), classified at its first risk and kept until it is past
-        and clear."""
+        and clear; a give-way duty's reference heading (:meth:`port_limit`) is ``reference`` (rad; the heading the
+        present avoidance began from), else the present heading."""
         names = obstacles.names
         if any(r and self._code(n) < 0 for n, r in zip(names, risk)):
             for n, code, r in zip(names, self._classify(eta, nu, obstacles), risk):
@@ -147,6 +158,8 @@ class ColregDuties:
                     rec = self._record(n)
                     if rec.encounter is None:
                         rec.encounter = code
+                        if code in SIDE_RESTRICTED:
+                            rec.heading = float(eta[2]) if reference is None else reference
         return np.array([self._code(n) for n in names], dtype=np.int8)
 
     def latch_all(self, eta: Array, nu: Array, obstacles: Obstacles) -> None:
@@ -180,7 +193,8 @@ class ColregDuties:
             fire = stand_on_may_act(s.stand_on, eta[:2], v_own, obstacles.position, obstacles.velocity, s.d_min)
             for n, pe, f in zip(names, pending, fire):
                 if pe and f:
-                    self._record(n).may_act = True
+                    rec = self._record(n)
+                    rec.may_act, rec.heading = True, float(eta[2])
         return np.array([not so or self._may_act(n) for n, so in zip(names, stand_on)])
 
     # -- constraints on the search ---------------------------------------------------------------
@@ -205,7 +219,8 @@ class ColregDuties:
 
     def no_port_turn(self, eta: Array, obstacles: Obstacles, codes: np.ndarray, acting: np.ndarray, review: bool) -> np.ndarray:
         """Obstacles for which an alteration to port is not allowed: give-way head-on and crossing (rules 14-15),
-        and stand-on vessels acting for a target on the own port side (rule 17(c)).
+        and stand-on vessels acting for a target on the own port side (rule 17(c)); see :meth:`port_limit` for
+        what counts as one.
 
         The direction of the alteration is asked of the action and its corrections; a ``review``
         that lets go of a course leading nowhere (back towards the path) may turn to port for a
@@ -225,12 +240,98 @@ class ColregDuties:
             out &= ~in_stern_sector(eta, obstacles, s.sectors)
         return out
 
+    def port_limit(self, eta: Array, v_own: Array, obstacles: Obstacles, no_port: np.ndarray) -> float:
+        """The smallest course offset (rad) from the present heading a search may take: no course to port of the
+        heading at which the duty towards any ``no_port`` obstacle began (0 for one without: the present heading).
+        A course back towards that heading (a parallel course after a starboard alteration) is not an alteration
+        to port; one beyond it is.  While a vessel to which the own ship is the stand-on vessel and which has not
+        yet failed to act approaches from forward of the own port quarter, no turn to port at all (0): the own
+        ship holds its course towards it (rule 17(a)(i)) and does not turn towards it (17(c))."""
+        names = obstacles.names
+        port = np.atleast_1d(relative_bearing(eta[:2], eta[2], obstacles.position)) > math.pi
+        port &= ~in_stern_sector(eta, obstacles, self.settings.sectors) & ~opening(eta, v_own, obstacles)
+        for n, p in zip(names, port):
+            rec = self.records.get(n)
+            if p and rec is not None and rec.encounter in STAND_ON_CODES and not rec.may_act:
+                return 0.0
+        limit = -math.pi
+        for n, np_ in zip(names, no_port):
+            if np_:
+                limit = max(limit, float(wrap_angle(self._reference(n, float(eta[2])) - float(eta[2]))))
+        return limit
+
+    def port_turn_at_risk(
+        self, eta: Array, nu: Array, path: GuidancePath, obstacles: Obstacles, codes: np.ndarray, t_max: float
+    ) -> np.ndarray:
+        """Per obstacle to which the own ship gives way (head-on, crossing) or stands on (crossing, being
+        overtaken), by its latched encounter or, for one not latched, by its encounter now: somewhere on ``path``
+        the own heading is to port of its reference (by more than the tolerance) while the collision risk of
+        eq. (5) exists on the velocities there (``d_min``, ``t_max`` s).  The reference is the heading the
+        give-way duty began with, the present heading for a stand-on vessel (which keeps its course, rule
+        17(a)(i), and does not turn to port for a vessel on its port side, 17(c)).  A return to the path that way
+        would be an alteration to port at risk."""
+        s = self.settings
+        out = np.zeros(len(obstacles), dtype=bool)
+        if not (s.rules and s.colregs) or len(path.t) < 2:
+            return out
+        kinds = np.asarray(codes, dtype=np.int64).copy()
+        if (kinds < 0).any():
+            now = np.array(self._classify(eta, nu, obstacles))
+            kinds = np.where(kinds < 0, now, kinds)
+        give_way = np.array([int(c) in SIDE_RESTRICTED for c in kinds.tolist()], dtype=bool)
+        stand_on = np.array([int(c) in STAND_ON_CODES for c in kinds.tolist()], dtype=bool)
+        j = np.nonzero(give_way | stand_on)[0]
+        if len(j) == 0:
+            return out
+        here = float(eta[2])
+        ref = np.array([self._reference(obstacles.names[i], here) if give_way[i] else here for i in j])
+        port = np.asarray(wrap_angle(path.heading[:, None] - ref[None, :])) < -PORT_TOLERANCE
+        if not port.any():
+            return out
+        p_obs = obstacles.position[None, j, :] + obstacles.velocity[None, j, :] * path.t[:, None, None]
+        t_cpa, d_cpa = cpa(path.position[:, None, :], path.velocity[:, None, :], p_obs, obstacles.velocity[None, j, :])
+        risk = collision_risk(t_cpa, d_cpa, t_max, s.d_min)
+        out[j] = (port & risk).any(axis=0)
+        return out
+
+    def not_past(self, eta: Array, obstacles: Obstacles) -> np.ndarray:
+        """Per obstacle the own ship is overtaking (rule 13): it is not finally past it, neither ahead of it by
+        ``d_min`` along its course nor astern of it (falling back); alongside, it may not return to the path."""
+        s = self.settings
+        out = np.zeros(len(obstacles), dtype=bool)
+        if not s.rules:
+            return out
+        overtaking = int(Encounter.OVERTAKING)
+        for j, n in enumerate(obstacles.names):
+            if self._code(n) != overtaking:
+                continue
+            v = obstacles.velocity[j]
+            speed = math.hypot(float(v[0]), float(v[1]))
+            if speed < 1e-6:
+                continue
+            along = float((eta[:2] - obstacles.position[j]) @ v) / speed
+            out[j] = 0.0 < along < s.d_min
+        return out
+
+    def _reference(self, name: str, heading: float) -> float:
+        rec = self.records.get(name)
+        return heading if rec is None or rec.heading is None else rec.heading
+
     def sides(self, names: tuple[str, ...]) -> np.ndarray | None:
         """The side each obstacle is passed on (0: not chosen), to keep it; ``None`` with Step 1 alone."""
         if not self.settings.rules:
             return None
-        recs = self.records
-        return np.array([recs[n].side if n in recs else 0 for n in names], dtype=np.int8)
+        recs, overtaking = self.records, int(Encounter.OVERTAKING)
+        # an overtaken vessel's side is the side of its track the own ship is on (no_astern), not a VO label
+        return np.array([recs[n].side if n in recs and recs[n].encounter != overtaking else 0 for n in names], dtype=np.int8)
+
+    def no_astern(self, names: tuple[str, ...]) -> np.ndarray | None:
+        """Per obstacle: the own ship overtakes it and has acted for it (rule 13), so it keeps to the side of the
+        vessel's track it is on and may not cross that track astern of it; ``None`` with Step 1 alone."""
+        if not self.settings.rules:
+            return None
+        recs, overtaking = self.records, int(Encounter.OVERTAKING)
+        return np.array([n in recs and recs[n].encounter == overtaking and recs[n].acted for n in names], dtype=bool)
 
     def first_action(self, names: tuple[str, ...], threat: np.ndarray) -> bool:
         """Some obstacle at risk has not been acted for yet: the action must be readily apparent (rule 8)."""
@@ -239,9 +340,14 @@ class ColregDuties:
 
     def note_decision(self, eta: Array, decision: AvoidanceDecision, obstacles: Obstacles, threats: set[str]) -> None:
         """A new decision is in force for ``threats``: they have been acted for, and each is passed on the
-        side this decision takes (kept until it is past and clear)."""
+        side this decision takes (kept until it is past and clear); an escape (``no_free_velocity``) forgets
+        the sides, for the next decision to choose them again."""
         for n in threats:
             self._record(n).acted = True
+        if self.settings.rules and decision.mode == "no_free_velocity":
+            for n in threats:  # an escape takes whatever side it must: the next decision chooses the side again
+                self._record(n).side = 0
+            return
         if not (self.settings.rules and decision.mode == "avoiding"):
             return
         v = course_velocity(decision.speed, decision.heading)[None, :]

@@ -1,15 +1,17 @@
 """The hand-back of the VO search policies: when to return from avoidance to path following.
 
 ``immediate`` (the paper) hands back as soon as the guidance's command is free of risk.
-``clear`` (the default) adds hysteresis: the command must have been free of risk for ``hold``
-seconds with margins on ``d_min`` and ``t_max``, whether the sway of the turn back persists (the
-command's prediction) or decays (the command's own velocity after the manoeuvre); with
-``requires_opening`` also every obstacle avoided in the episode must be past its closest
-approach and opening.
+``clear`` (the default) adds hysteresis: the guidance's predicted path must have been free of
+risk with every vessel for ``hold`` seconds with margins on ``d_min`` and ``t_max`` (the policy
+says what is at risk: the path LOS would sail for ``pvo``, a constant course, with the sway of the
+turn back persisting or decaying, for ``vo``; and, under the rules, a vessel overtaken alongside
+or a turn to port at risk); with ``requires_opening`` also every obstacle avoided in the episode
+must be past its closest approach and opening.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +20,7 @@ from usvlab import Array, Obstacles
 
 from .colreg_duties import opening
 from .decisions import KeptDecision
-from .screening import Prediction, RiskScreen
+from .screening import RiskScreen
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,7 @@ class HandBack:
         t: float,
         kept: KeptDecision,
         threatened: bool,
-        command: tuple[float, float],
-        prediction: Prediction,
+        margin_risk: Callable[[RiskScreen], np.ndarray],
         obstacles: Obstacles,
         acting: np.ndarray,
         eta: Array,
@@ -69,10 +70,10 @@ class HandBack:
             The episode; its ``free_since`` is kept up to date here.
         threatened
             The guidance's command is at risk for an obstacle the own ship acts for.
-        command, prediction
-            The guidance's ``(u_d, psi_d)`` and the policy's prediction of it.
+        margin_risk
+            Per obstacle, the guidance's predicted path at risk by the screen it is given (the margins).
         acting
-            Per obstacle: the own ship acts for it (the margins count for these only).
+            Per obstacle: the own ship acts for it.
         eta, v_own
             The own pose and NED velocity.
         """
@@ -82,11 +83,7 @@ class HandBack:
             return False
         if not s.clear:
             return True
-        u_d, psi_d = command
-        at_risk = s.margins.risk_each(prediction, obstacles, u_d, psi_d) | s.margins.risk_each(
-            prediction, obstacles, u_d, psi_d, True
-        )
-        if (at_risk & acting).any():
+        if margin_risk(s.margins).any():  # every obstacle: a return to the path into a new risk is no hand-back
             kept.free_since = None
         elif kept.free_since is None:
             kept.free_since = t

@@ -40,9 +40,20 @@ class SearchParams(ComponentParams):
         None, gt=0, description="obstacle domain radius r_B, m; default d_min - r_A + safety_margin (eq. 6)"
     )
     safety_margin: float = Field(
-        2.0, ge=0, description="r_A + r_B - d_min when obstacle_domain_radius is not given, m; 0 is eq. (6)'s boundary"
+        2.0,
+        ge=0,
+        description="r_A + r_B - d_min when obstacle_domain_radius is not given, m; 0 is eq. (6)'s boundary (pvo with "
+        "its defaults keeps d_min + safety_margin / 2 in the closed loop: every canonical and generated encounter)",
     )
     vo_horizon: float | None = Field(None, gt=0, description="VO cones truncated at this time, s; default t_max")
+    decision_hysteresis: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="this fraction of safety_margin is a hysteresis on the cones: a decision in force stays valid "
+        "until it enters the cones shrunk by it, and a review takes only a decision clear of the cones grown by it "
+        "(decisions not chosen on the boundary they would leave at the next sample); 0: the cones of eq. (6) alone",
+    )
     speed_min: float = Field(0.0, ge=0, description="lower speed bound u_min of eq. (10), m/s (Table 2)")
     speed_max: float = Field(8.0, gt=0, description="upper speed bound u_max of eq. (10), m/s (Table 2)")
     course_window: float = Field(1.57, gt=0, le=math.pi, description="course window psi_now +- this, rad (Table 2)")
@@ -70,15 +81,39 @@ class SearchParams(ComponentParams):
     review_period: float | None = Field(
         20.0,
         gt=0,
-        description="while the guidance's command stays at risk, search again this often and take the new decision "
-        "if it is cheaper than the kept one by review_gain (lets go of a course that no longer leads anywhere), s; "
-        "None: never",
+        description="while the guidance's path is not clear (its command at risk, or within the hand-back's margins "
+        "of any vessel), search again this often and take the new decision if it is cheaper than the kept one by "
+        "review_gain (lets go of a course that no longer leads anywhere; a review is a correction, not a first "
+        "action, and may turn back to port as far as the heading the give-way duty began with), s; None: never",
     )
-    review_gain: float = Field(2.0, ge=0, description="cost improvement (eq. 16, configured scale) a review needs to switch")
+    review_gain: float = Field(
+        2.0, ge=0, description="cost improvement (eq. 16, configured scale) a review needs to switch (pvo: 0.5)"
+    )
+    progress_review: bool = Field(
+        False,
+        description="a kept decision that no longer brings the own ship nearer its goal (closes the route's last "
+        "waypoint, beyond it the last leg, at less than progress_fraction of the command's speed: an escape that "
+        "sails away, a slow or diverging course kept past the goal) is searched again, at most every "
+        "progress_period, among the courses around the guidance's command, and replaced by the new decision if "
+        "that brings the ship nearer its goal faster (by 0.1 m/s); False: only the reviews of review_period (pvo: "
+        "True)",
+    )
+    progress_period: float = Field(5.0, gt=0, description="how often a decision that makes no progress is reviewed, s")
+    progress_fraction: float = Field(
+        0.6,
+        ge=0,
+        le=1,
+        description="a kept decision makes no progress when it closes the goal at less than this fraction of the "
+        "command's speed (0: only one that sails away from it)",
+    )
     handback: Literal["clear", "immediate"] = Field(
         "clear",
-        description="back to the path once the command is free of risk for handback_hold and the avoided obstacles "
-        "are past and opening (clear), or as soon as it is free of risk (immediate, the paper)",
+        description="back to the path once the command (with guidance_prediction los: the path LOS would sail) has "
+        "been free of risk with the margins for handback_hold, with every vessel, not only those avoided; with "
+        "colreg_duties rules also not while alongside a vessel being overtaken (neither ahead of it by d_min nor "
+        "astern of it, rule 13) nor by a turn to port of the give-way duty's heading (of the present heading, for a "
+        "vessel the own ship stands on to) while the risk of eq. (5) exists on the velocities of the path (rules 14, "
+        "15, 17) (clear); or as soon as the command is free of risk (immediate, the paper)",
     )
     handback_hold: float = Field(2.0, ge=0, description="how long the guidance's command must stay free of risk, s")
     handback_margin: float = Field(
@@ -91,7 +126,12 @@ class SearchParams(ComponentParams):
         False, description="also wait until every avoided obstacle is past its closest approach and opening"
     )
     colreg_duties: Literal["rules", "paper"] = Field(
-        "rules", description="COLREG responsibilities of rules 8 and 13-17 (rules) or Step 1 alone (paper)"
+        "rules",
+        description="COLREG responsibilities of rules 8 and 13-17 (rules) or Step 1 alone (paper); with rules an "
+        "overtaken vessel's track is not crossed astern of it once the own ship has acted for it (one side only, "
+        "rule 13), and no course is taken to port of the heading a give-way duty began with (the heading the "
+        "avoidance started from), nor to port at all while a stand-on duty is pending towards a vessel closing "
+        "from forward of the own port quarter",
     )
     min_alteration_deg: float = Field(
         30.0, ge=0, description="a give-way vessel's first course alteration is at least this (rule 8), deg"
@@ -181,3 +221,34 @@ class PVOParams(SearchParams):
     post_manoeuvre_velocity: Literal["predicted", "candidate"] = Field(
         "predicted", description="velocity used after t_i: the predicted one (paper) or the candidate's"
     )
+    decision_hysteresis: float = Field(
+        0.5,
+        ge=0,
+        le=1,
+        description="this fraction of safety_margin is a hysteresis on the cones (see vo; 0 for vo, whose linear "
+        "prediction would spend it: kept longer, its decisions come closer)",
+    )
+    review_gain: float = Field(
+        0.5,
+        ge=0,
+        description="cost improvement (eq. 16, configured scale) a review needs to switch: a quarter of the vo default, "
+        "so that a course that diverges from a path at risk is let go of (a parallel course, a faster one)",
+    )
+    progress_review: bool = Field(
+        True, description="review a kept decision that no longer brings the own ship nearer its goal (see vo)"
+    )
+    guidance_prediction: Literal["los", "command"] = Field(
+        "los",
+        description="how the risk check, the reviews and the hand-back predict the path-following command: as the law "
+        "it comes from, LOS towards the route (psi_d = psi_p + atan(-e / guidance_lookahead), eq. 17, on the context's "
+        "route), rolled forward in closed loop until the goal, with the risk anywhere on that path within the horizon "
+        "(los; a command LOS does not explain at the present position within 2 deg, a ship settled on the line or "
+        "beyond its goal fall back to command), or as the command held as a constant course (command, the paper)",
+    )
+    guidance_lookahead: float = Field(
+        40.0,
+        gt=0,
+        description="the look-ahead distance Delta the guidance prediction assumes (the scenario's is not visible to "
+        "the policy), m (Table 2)",
+    )
+    guidance_segment: float = Field(1.0, gt=0, description="the guidance prediction holds each LOS heading this long, s")

@@ -14,9 +14,9 @@ import numpy as np
 
 from usvlab import Array, ClosedLoopRollout
 from usvlab.contract.environment import DisturbanceEstimate
-from usvlab.contract.kinematics import body_to_ned, course_velocity
+from usvlab.contract.kinematics import body_to_ned, course_velocity, wrap_angle
 
-from .screening import Prediction
+from .screening import GuidancePath, Prediction
 
 
 def linear_prediction(
@@ -88,3 +88,171 @@ class ClosedLoopPrediction:
         if disturbance is not None:
             vel = disturbance.ground_velocity(vel)
         return res.t, res.eta[:, :2], vel
+
+
+@dataclass(frozen=True)
+class LOSGuidancePrediction:
+    """The path-following command predicted as the law it comes from: LOS towards the route (eq. 17).
+
+    The avoidance policy is not given the guidance law, only the route (its context) and each
+    command (speed, heading, path angle and cross-track error of the active leg).  This predicts
+    the published law: ``psi_d = psi_p + atan(-e / Delta)`` on the active leg, with the look-ahead
+    distance ``Delta`` a parameter of the policy (``guidance_lookahead``, by default the paper's 40
+    m; the scenario's own is not visible to the policy), the next leg taken once the present
+    one's end is passed, the speed the command's.
+    The controller on the plant is rolled forward (the context's closed-loop rollout) with the
+    LOS heading of the predicted position held for ``segment`` seconds at a time, until the goal
+    (the last waypoint, passed along the last leg: the path ends there, what the ship does at
+    its goal is not the law's); once the predicted ship is on the line (cross-track error,
+    heading, sway and yaw rate settled) the rest of the path runs along the route at the
+    command's speed.  A ship on the line already, or beyond its goal, gets no path (``None``): the
+    command's constant course is the law's path.
+
+    The prediction is only made for a command the law explains: its leg is one of the route's (the
+    path angle and the cross-track error agree), and its heading is the law's at the present
+    position within ``agreement`` (rad).  Otherwise (another guidance law, another look-ahead
+    distance) :meth:`__call__` answers ``None`` and the caller keeps its constant-course prediction.
+
+    Attributes
+    ----------
+    rollout
+        The context's closed-loop rollout.
+    route
+        The waypoints ``[north, east]`` (m), ``(k, 2)``.
+    lookahead
+        The assumed look-ahead distance ``Delta`` (m).
+    step
+        Integration step of the rollout (s).
+    segment
+        How long one LOS heading is held in the prediction (s).
+    agreement
+        Largest difference (rad) between the command's heading and the law's at the present position.
+    """
+
+    rollout: ClosedLoopRollout
+    route: Array
+    lookahead: float
+    step: float
+    segment: float
+    agreement: float = math.radians(2.0)
+
+    def leg_of(self, eta: Array, path_angle: float, cross_track: float) -> int | None:
+        """Index ``j`` (the leg from waypoint ``j - 1`` to ``j``) the command steers along, ``None`` if none agrees."""
+        best, best_err = None, 1.0
+        for j in range(1, len(self.route)):
+            a, b = self.route[j - 1], self.route[j]
+            psi_p = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))
+            if abs(wrap_angle(psi_p - path_angle)) > 1e-6:
+                continue
+            e = -(float(eta[0]) - float(a[0])) * math.sin(psi_p) + (float(eta[1]) - float(a[1])) * math.cos(psi_p)
+            if abs(e - cross_track) < best_err:
+                best, best_err = j, abs(e - cross_track)
+        return best
+
+    def _los(self, x: float, y: float, leg: int) -> tuple[float, float, float]:
+        """Path angle, cross-track error and LOS heading at ``(x, y)`` on ``leg``."""
+        a, b = self.route[leg - 1], self.route[leg]
+        psi_p = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))
+        e = -(x - float(a[0])) * math.sin(psi_p) + (y - float(a[1])) * math.cos(psi_p)
+        return psi_p, e, psi_p + math.atan(-e / self.lookahead)
+
+    def _times(self, horizon: float) -> Array:
+        """The sample times (s) of a path over ``horizon``: every ``segment`` for the first 20 s, every two segments
+        to 40 s, every four beyond (the LOS heading changes fastest in the first turn); each a whole number of
+        rollout steps."""
+        out, t = [0.0], 0.0
+        while t < horizon - 1e-9:
+            h = self.segment * (1 if t < 20.0 else 2 if t < 40.0 else 4)
+            h = max(1, round(h / self.step)) * self.step
+            t = t + h
+            out.append(t)
+        return np.asarray(out)
+
+    @staticmethod
+    def _settled(eta: Array, nu: Array, speed: float, psi_p: float, e: float) -> bool:
+        """On the line at the command's speed: cross-track error, heading error, surge error, sway and yaw rate small."""
+        return (
+            abs(e) < 0.5
+            and abs(wrap_angle(float(eta[2]) - psi_p)) < math.radians(0.5)
+            and abs(float(nu[0]) - speed) < 0.05
+            and abs(float(nu[1])) < 0.05
+            and abs(float(nu[2])) < math.radians(0.2)
+        )
+
+    def _passed(self, x: float, y: float, leg: int) -> bool:
+        """The end of ``leg`` is passed along it."""
+        a, b = self.route[leg - 1], self.route[leg]
+        dx, dy = float(b[0] - a[0]), float(b[1] - a[1])
+        return (x - float(a[0])) * dx + (y - float(a[1])) * dy >= dx * dx + dy * dy
+
+    def __call__(
+        self,
+        eta: Array,
+        nu: Array,
+        speed: float,
+        heading: float,
+        path_angle: float,
+        cross_track: float,
+        horizon: float,
+        disturbance: DisturbanceEstimate | None = None,
+    ) -> GuidancePath | None:
+        """The path over ``horizon`` (s) from the state ``eta``, ``nu`` (``nu`` through the water) under the command
+        ``speed`` (m/s), ``heading`` (rad) of the leg of ``path_angle`` (rad) at ``cross_track`` (m); ``None`` if the
+        law does not explain the command."""
+        # long: one loop over the segments, the rollout of each and the settled run along the route
+        leg = self.leg_of(eta, path_angle, cross_track)
+        if leg is None:
+            return None
+        psi_p, e, psi_los = self._los(float(eta[0]), float(eta[1]), leg)
+        if abs(wrap_angle(psi_los - heading)) > self.agreement:
+            return None
+        last = len(self.route) - 1
+        if leg == last and self._passed(float(eta[0]), float(eta[1]), leg):
+            return None  # beyond the goal: what the law does there is the command's constant course
+        calm = disturbance is None or disturbance.is_calm
+        if calm and self._settled(eta, nu, speed, psi_p, e):
+            return None  # on the line already: the constant course is the law's path
+        t = self._times(horizon)
+        n = len(t)
+        pos, vel, hdg = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        e_k, n_k = np.asarray(eta, dtype=float), np.asarray(nu, dtype=float)
+        speeds, ref = np.array([speed]), np.empty(1)
+        settled = False
+        for k in range(n):
+            x, y, psi = float(e_k[0]), float(e_k[1]), float(e_k[2])
+            u, v = float(n_k[0]), float(n_k[1])
+            c, s = math.cos(psi), math.sin(psi)
+            pos[k, 0], pos[k, 1], hdg[k] = x, y, psi
+            vel[k, 0], vel[k, 1] = c * u - s * v, s * u + c * v
+            if k == n - 1:
+                break
+            h = float(t[k + 1] - t[k])
+            if self._passed(x, y, leg):
+                if leg == last:  # the goal: the path ends there
+                    n = k + 1
+                    break
+                leg, settled = leg + 1, False
+            psi_p, e, _ = self._los(x, y, leg)
+            # the heading LOS asks for half-way through the segment (the law is sampled every step, not held)
+            psi_ref = self._los(x + 0.5 * h * float(vel[k, 0]), y + 0.5 * h * float(vel[k, 1]), leg)[2]
+            if not settled and calm:
+                settled = self._settled(e_k, n_k, speed, psi_p, e)
+            if settled:  # on the line: along the route at the command's speed
+                cp, sp = math.cos(psi_p), math.sin(psi_p)
+                e_k = np.array([x + speed * h * cp + e * sp, y + speed * h * sp - e * cp, psi_p])
+                n_k = np.array([speed, 0.0, 0.0])
+                continue
+            ref[0] = psi_ref
+            steps = max(1, int(round(h / self.step)))
+            if calm:
+                res = self.rollout(e_k, n_k, speeds, ref, self.step, 0.0, steps)
+            else:
+                res = self.rollout(e_k, n_k, speeds, ref, self.step, 0.0, steps, disturbance=disturbance)
+            e_k, n_k = res.eta[0], res.nu[0]
+        t, pos, vel, hdg = t[:n], pos[:n], vel[:n], hdg[:n]
+        if not np.isfinite(pos).all():
+            raise FloatingPointError("the closed-loop prediction of the guidance diverged (non-finite predicted state)")
+        if not calm:
+            assert disturbance is not None
+            vel = disturbance.ground_velocity(vel)
+        return GuidancePath(t, pos, vel, hdg)

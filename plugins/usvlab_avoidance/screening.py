@@ -30,6 +30,38 @@ from .velocity_obstacle import V2_PASS_B_TO_STARBOARD, in_total_velocity_obstacl
 Prediction = tuple[Array, Array, Array]
 
 
+@dataclass(frozen=True)
+class GuidancePath:
+    """A predicted path of the own ship under its guidance law, sampled at times ``t`` (s) ``(k,)`` from now:
+    NED positions (m) ``(k, 2)``, velocities over ground (m/s) ``(k, 2)`` and headings (rad) ``(k,)``."""
+
+    t: Array
+    position: Array
+    velocity: Array
+    heading: Array
+
+    def at(self, age: float) -> tuple[Array, float]:
+        """The predicted position (m) ``(2,)`` and heading (rad) ``age`` s after the start (linear between samples)."""
+        k = int(np.searchsorted(self.t, age))
+        if k <= 0:
+            return self.position[0], float(self.heading[0])
+        if k >= len(self.t):
+            return self.position[-1], float(self.heading[-1])
+        w = (age - self.t[k - 1]) / (self.t[k] - self.t[k - 1])
+        dh = float(np.angle(np.exp(1j * (self.heading[k] - self.heading[k - 1]))))
+        return self.position[k - 1] + w * (self.position[k] - self.position[k - 1]), float(self.heading[k - 1]) + w * dh
+
+    def since(self, age: float, position: Array, velocity: Array, heading: float) -> GuidancePath:
+        """The same path seen ``age`` s later from the state it predicted for then: times from that moment."""
+        k = int(np.searchsorted(self.t, age, side="right"))
+        return GuidancePath(
+            np.concatenate([[0.0], self.t[k:] - age]),
+            np.concatenate([position[None, :], self.position[k:]]),
+            np.concatenate([velocity[None, :], self.velocity[k:]]),
+            np.concatenate([[heading], self.heading[k:]]),
+        )
+
+
 class CandidateModel(Protocol):
     """What the search and the decision keeping ask of the policy: its prediction of a candidate and its tests.
 
@@ -48,6 +80,10 @@ class CandidateModel(Protocol):
 
     def free_velocities(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
         """``V_c`` membership of own velocities ``v`` ``(n, 2)``."""
+        ...
+
+    def kept_free(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
+        """``V_c`` membership of a decision in force (the cones with the validity's hysteresis)."""
         ...
 
 
@@ -142,3 +178,26 @@ class RiskScreen:
         dist = np.hypot(p_i[0, 0] - p_obs[:, 0], p_i[0, 1] - p_obs[:, 1])
         t_cpa, d_cpa = cpa(p_i[0][None, :], v_i[0][None, :], p_obs, obstacles.velocity)
         return np.asarray((dist <= self.d_min) | collision_risk(t_cpa, d_cpa, self.t_max, self.d_min))
+
+    def along(self, path: GuidancePath, obstacles: Obstacles, horizon: float) -> tuple[np.ndarray, Array]:
+        """Eqs. (14)-(15) along a predicted path: per obstacle ``(m,)``, some obstacle, moved linearly, comes within
+        ``d_min`` of the path within ``horizon`` (s); and the smallest distance (m) there (the motion between two
+        samples of the path taken as linear)."""
+        return along_path(path, obstacles, horizon, self.d_min)
+
+
+def along_path(path: GuidancePath, obstacles: Obstacles, horizon: float, d_min: float) -> tuple[np.ndarray, Array]:
+    """Per obstacle: its smallest distance (m) from the path within ``horizon`` (s) is at most ``d_min`` (m), and
+    that distance."""
+    k = max(2, int(np.searchsorted(path.t, horizon - 1e-9)) + 1)
+    t, p = path.t[:k], path.position[:k]
+    rel = p[:, None, :] - (obstacles.position[None, :, :] + obstacles.velocity[None, :, :] * t[:, None, None])
+    if len(t) == 1:  # a path that ends where it starts (at the goal)
+        now = np.hypot(rel[0, :, 0], rel[0, :, 1])
+        return np.asarray(now <= d_min), np.asarray(now)
+    a, d = rel[:-1], rel[1:] - rel[:-1]
+    dd = np.einsum("kmi,kmi->km", d, d)
+    s = np.clip(-np.einsum("kmi,kmi->km", a, d) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    closest = a + s[..., None] * d
+    dist = np.hypot(closest[..., 0], closest[..., 1]).min(axis=0)
+    return np.asarray(dist <= d_min), np.asarray(dist)

@@ -103,12 +103,36 @@ class SideConstraints:
         A first action: at least the rule-8 alteration or speed cut.
     sides
         Per obstacle, the side it is passed on (0: not chosen), or ``None``.
+    port_limit
+        With ``no_port``, the smallest course offset (rad) from the present heading allowed: 0 is starboard
+        only, a negative value allows a turn back to port as far as that (the heading the duty began with).
+    no_astern
+        Per obstacle: its track line may not be crossed astern of it (an overtaken vessel is passed on the side
+        chosen, rule 13), or ``None``.
     """
 
     restricted: np.ndarray
     no_port: np.ndarray
     substantial: bool
     sides: np.ndarray | None = None
+    no_astern: np.ndarray | None = None
+    port_limit: float = 0.0
+
+
+def crosses_astern(p_a: Array, v: Array, p_b: Array, v_b: Array) -> np.ndarray:
+    """Per own velocity ``v`` ``(n, 2)`` and obstacle ``(m,)``: sailed straight from ``p_a``, the own ship crosses the
+    obstacle's track line (through ``p_b`` along ``v_b``) astern of it, i.e. changes the side it is on behind it."""
+    speed = np.hypot(v_b[:, 0], v_b[:, 1])
+    c = v_b / np.where(speed > 1e-6, speed, 1.0)[:, None]
+    r = p_a[None, :] - p_b
+    along = np.einsum("mi,mi->m", r, c)
+    lateral = c[:, 0] * r[:, 1] - c[:, 1] * r[:, 0]
+    w = v[:, None, :] - v_b[None, :, :]
+    w_along = np.einsum("nmi,mi->nm", w, c)
+    w_lat = c[None, :, 0] * w[..., 1] - c[None, :, 1] * w[..., 0]
+    closing = lateral[None, :] * w_lat < 0.0
+    t_cross = -lateral[None, :] / np.where(closing, w_lat, 1.0)
+    return np.asarray(closing & (along[None, :] + w_along * t_cross < 0.0) & (speed[None, :] > 1e-6))
 
 
 @dataclass(frozen=True)
@@ -151,19 +175,28 @@ class CandidateSearch:
         self.searches = 0
 
     def run(
-        self, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand, constraints: SideConstraints
+        self,
+        eta: Array,
+        nu: Array,
+        obstacles: Obstacles,
+        command: GuidanceCommand,
+        constraints: SideConstraints,
+        centre: float | None = None,
     ) -> AvoidanceDecision:
-        """The decision of one search from the pose ``eta`` and velocities ``nu`` for the guidance's command."""
+        """The decision of one search from the pose ``eta`` and velocities ``nu`` for the guidance's command; the
+        course window is centred on the present heading (eq. 10), or on ``centre`` (rad) if given."""
         u_d, psi_d = float(command.speed[0]), float(command.heading[0])
         self.searches += 1
         g = self.grid
         # Steps 2-3: the grid V_l around the present heading (eq. 10, Fig. 6), speed-major
-        courses = wrap_angle(eta[2] + g.course_offsets)
+        mid = float(eta[2]) if centre is None else centre
+        courses = wrap_angle(mid + g.course_offsets)
         gc = np.tile(courses, len(g.speed_values))
         v_lin = (g.speed_values[:, None, None] * course_velocity(1.0, courses)[None, :, :]).reshape(-1, 2)
-        base = self.cost.base_on_grid(g, float(eta[2]), u_d, psi_d)
+        base = self.cost.base_on_grid(g, mid, u_d, psi_d)
         # Step 1: V_c, outside the TVO (present geometry, eq. 9) and COLREG-compliant; relaxed in order
-        free = self._admissible(eta, nu, obstacles, v_lin, constraints)
+        turn = g.offsets if centre is None else np.asarray(wrap_angle(gc - float(eta[2])))
+        free = self._admissible(eta, nu, obstacles, v_lin, constraints, turn)
         # Step 4: the cost of eq. (16) over V_c ∩ V_l
         if free.any():
             i, f_cpa = self._cheapest(eta, nu, obstacles, g.speeds, gc, base, np.nonzero(free)[0])
@@ -174,15 +207,18 @@ class CandidateSearch:
         self.last = {"free": free, "base_cost": base, "f_cpa": f_cpa, "index": i, "speeds": g.speeds, "courses": gc}
         return AvoidanceDecision(float(g.speeds[i]), float(gc[i]), mode, searched=True)
 
-    def _admissible(self, eta: Array, nu: Array, obstacles: Obstacles, v_lin: Array, c: SideConstraints) -> np.ndarray:
+    def _admissible(
+        self, eta: Array, nu: Array, obstacles: Obstacles, v_lin: Array, c: SideConstraints, turn: Array
+    ) -> np.ndarray:
         """``V_c`` over the grid: the first non-empty stage of the side constraints, relaxed safety first (rule
         2(b)): the rule-8 minimum alteration, then the side constraints of stand-on obstacles, then those of
-        give-way obstacles; the velocity obstacles always count."""
+        give-way obstacles; the velocity obstacles always count.  ``turn``: each candidate's course change (rad)
+        from the present heading."""
         s, g = self.settings, self.grid
         n = len(g.speeds)
-        starboard_only = g.offsets >= -1e-12
+        starboard_only = turn >= -1e-12
         if c.substantial:
-            apparent = (np.abs(g.offsets) >= s.min_alteration - 1e-9) | (
+            apparent = (np.abs(turn) >= s.min_alteration - 1e-9) | (
                 g.speeds <= (1.0 - s.min_speed_change) * max(float(nu[0]), 0.0) + 1e-9
             )
         else:
@@ -194,7 +230,11 @@ class CandidateSearch:
             label = partition(eta[None, None, :2], v_lin[:, None, :], obstacles.position[None], obstacles.velocity[None])
             other = np.where(c.sides == V2_PASS_B_TO_STARBOARD, V3_PASS_B_TO_PORT, V2_PASS_B_TO_STARBOARD)
             same_side = ~((c.sides[None, :] != 0) & (label == other[None, :])).any(axis=1)
-        turn_ok = starboard_only if c.no_port.any() else everywhere
+        if c.no_astern is not None and c.no_astern.any():  # and an overtaken vessel on the side it is passed on
+            astern = crosses_astern(eta[:2], v_lin, obstacles.position[c.no_astern], obstacles.velocity[c.no_astern])
+            same_side = same_side & ~astern.any(axis=1)
+        no_port_of = turn >= min(c.port_limit, 0.0) - 1e-12
+        turn_ok = (starboard_only if c.substantial else no_port_of) if c.no_port.any() else everywhere
         stages = [
             (c.restricted, apparent & same_side & turn_ok),
             (c.restricted, same_side & turn_ok),

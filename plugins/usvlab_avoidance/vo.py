@@ -38,7 +38,13 @@ outside the total VO of the present geometry, still COLREG-admissible, and free 
 policy's own prediction (``f_CPA = 0``); only then is the search run again (and not more often
 than ``min_decision_period``).  This is the mechanism of the paper's Remark 1: a VO decision,
 made on a linear prediction, tends to fall into the velocity obstacle in the next period and is
-searched again; a PVO decision, made on the closed-loop prediction, stays valid.
+searched again; a PVO decision, made on the closed-loop prediction, stays valid.  With
+``decision_hysteresis`` (pvo) a kept decision stays valid until it enters the cones shrunk by that
+fraction of the safety margin, and a review takes only a decision clear of the cones grown by it.
+A kept decision is reviewed every ``review_period`` while the guidance's path is not clear (a new
+search, adopted if cheaper by ``review_gain`` and readily apparent, rule 8(b)), and, with
+``progress_review`` (pvo), every ``progress_period`` while it no longer brings the own ship nearer
+its goal (a new search around the guidance's command, adopted if it does so faster).
 
 COLREG duties (``colreg_duties``): ``paper`` is Step 1 alone (no ``V2`` for head-on and give-way
 crossing encounters).  ``rules`` (the default) adds the responsibilities of rules 8 and 13-17,
@@ -47,7 +53,8 @@ per obstacle, its encounter latched at first sight until it is past and clear:
 * give-way (head-on, crossing from starboard; rules 14-16): no ``V2`` (no crossing ahead, pass
   port to port), no alteration to port, and a first action that is readily apparent (rule 8:
   at least ``min_alteration_deg`` of course, or a speed cut by ``min_speed_change``);
-* overtaking (rule 13): keep out of the way until past and clear (either side);
+* overtaking (rule 13): keep out of the way until past and clear, on one side: once acted for,
+  the overtaken vessel's track is not crossed astern of it;
 * stand-on (crossing from port, being overtaken; rule 17): keep course and speed (the mode is
   ``standing_on``, a passive mode) until the give-way vessel evidently does not act
   (:class:`usvlab.contract.colregs.StandOnTrigger`), then act without altering to port for a vessel on
@@ -60,10 +67,15 @@ constraints of stand-on obstacles, then those of give-way obstacles.
 
 Hand-back (``handback``): ``immediate`` returns to the path as soon as the guidance's command
 is free of risk (the paper).  ``clear`` (the default) waits until the command has been free of
-risk for ``handback_hold`` seconds with margins (``handback_margin`` on ``d_min``,
-``handback_time_margin`` on ``t_max``), whether the sway of the turn back persists (the
-prediction) or decays (the command's own velocity); with ``handback_requires_opening`` also
-until every avoided obstacle is past its closest approach and opening.  The side on which each
+risk with every vessel for ``handback_hold`` seconds with margins (``handback_margin`` on
+``d_min``, ``handback_time_margin`` on ``t_max``).  ``pvo`` predicts the command as the law it
+comes from (``guidance_prediction: los``, :class:`~usvlab_avoidance.prediction.LOSGuidancePrediction`:
+LOS towards the route in closed loop, until the goal), so the risk check, the reviews and the
+hand-back see the path the ship will sail back; under the rules it does not hand back alongside
+a vessel it overtakes, nor into a turn to port at risk (rules 14, 15, 17).  ``vo`` predicts it as
+a constant course, whether the sway of the turn back persists (the prediction) or decays (the
+command's own velocity).  With ``handback_requires_opening`` also until every avoided obstacle is
+past its closest approach and opening.  The side on which each
 obstacle is passed, and whether the own ship has already acted for it, are kept until the
 obstacle is past and clear, across episodes: a vessel being overtaken is passed on one side only
 (rule 13), and a renewed risk is met by a correction, not by a new first action.
@@ -94,23 +106,30 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any, ClassVar
 
 import numpy as np
 
 from usvlab import Array, AvoidanceDecision, AvoidancePolicy, GuidanceCommand, Obstacles
 from usvlab.contract.colregs import Encounter
-from usvlab.contract.kinematics import ned_velocity
+from usvlab.contract.kinematics import ned_velocity, wrap_angle
 
 from .colreg_duties import ColregDuties, DutySettings
 from .decisions import DecisionKeeping, KeepingSettings, KeptDecision, Verdict
 from .disturbance import Disturbed
 from .handback import HandBack, HandBackSettings
 from .params import DEFAULT_RESTRICTED, EncounterName, PVOParams, SearchParams
-from .prediction import ClosedLoopPrediction, linear_prediction
-from .screening import Prediction, RiskScreen, TotalVelocityObstacle
+from .prediction import ClosedLoopPrediction, LOSGuidancePrediction, linear_prediction
+from .screening import GuidancePath, Prediction, RiskScreen, TotalVelocityObstacle
 from .search import CandidateGrid, CandidateSearch, CostTerms, SearchSettings, SideConstraints
 from .static import StaticClearance
+
+#: How long (s) a predicted path of the guidance is read on while the ship follows it.
+GUIDANCE_REUSE = 10.0
+#: A predicted path of the guidance is predicted again at most this often (s), even while the ship leaves it.
+GUIDANCE_PERIOD = 0.3
 
 __all__ = ["DEFAULT_RESTRICTED", "PVO", "VO", "EncounterName", "PVOParams", "SearchParams", "VelocitySearchPolicy"]
 
@@ -148,9 +167,15 @@ class VelocitySearchPolicy(AvoidancePolicy):
         d_min = context.d_min if p.d_min is None else p.d_min
         compiled = p.use_compiled
         self.d_min = d_min
-        self.tvo = TotalVelocityObstacle(
-            p.cone_radius(d_min), p.t_max if p.vo_horizon is None else p.vo_horizon, p.hold_inside_domain, compiled
-        )
+        horizon = p.t_max if p.vo_horizon is None else p.vo_horizon
+        self.tvo = TotalVelocityObstacle(p.cone_radius(d_min), horizon, p.hold_inside_domain, compiled)
+        # a kept decision stays valid until it enters the cones shrunk by decision_hysteresis x safety_margin
+        band = p.decision_hysteresis * p.safety_margin
+        keep_radius = max(p.cone_radius(d_min) - band, d_min)
+        self.tvo_kept = TotalVelocityObstacle(keep_radius, horizon, p.hold_inside_domain, compiled)
+        # and a review (a voluntary change) takes only a decision clear of the cones grown by as much
+        review_radius = p.cone_radius(d_min) + band
+        self.tvo_review = TotalVelocityObstacle(review_radius, horizon, p.hold_inside_domain, compiled)
         self.risk = RiskScreen(d_min, p.t_max, compiled)
         self.grid = CandidateGrid.of(p.speed_min, p.speed_max, p.speed_step, p.course_window, p.course_step_deg)
         window = p.cost_scale == "window"
@@ -168,7 +193,20 @@ class VelocitySearchPolicy(AvoidancePolicy):
         restricted = np.array([Encounter[e.upper()] for e in p.restricted_encounters], dtype=np.int8)
         duties = DutySettings(p.colreg_duties == "rules", p.colregs, restricted, p.sectors, p.stand_on, d_min)
         self.duties = ColregDuties(duties)
-        keeping = KeepingSettings(p.decision == "persistent", p.min_decision_period, p.review_period, p.review_gain)
+        route = context.route
+        goal = None
+        if p.progress_review and route is not None and len(route) >= 2:
+            (ax, ay), (gx, gy) = (float(v) for v in route[-2]), (float(v) for v in route[-1])
+            goal = (gx, gy, math.atan2(gy - ay, gx - ax))
+        keeping = KeepingSettings(
+            p.decision == "persistent",
+            p.min_decision_period,
+            p.review_period,
+            p.review_gain,
+            goal,
+            p.progress_period,
+            p.progress_fraction,
+        )
         self.decisions = DecisionKeeping(keeping, self)
         margins = RiskScreen(d_min + p.handback_margin, p.t_max + p.handback_time_margin, compiled)
         self.handback = HandBack(HandBackSettings(p.handback == "clear", p.handback_hold, p.handback_requires_opening, margins))
@@ -241,6 +279,11 @@ class VelocitySearchPolicy(AvoidancePolicy):
         """The longest a predicted manoeuvre lasts (s): 0 for a linear prediction."""
         return 0.0
 
+    def guidance_path(self, t: float, eta: Array, nu: Array, command: GuidanceCommand, horizon: float) -> GuidancePath | None:
+        """The path the guidance law would sail from here (at ``t``, s) over ``horizon`` (s), ``None`` where the policy
+        predicts the command as a constant course instead (``vo`` always: eq. 13 knows no law)."""
+        return None
+
     def screen(self, eta: Array, nu: Array, obstacles: Obstacles, speeds: Array, courses: Array) -> tuple[np.ndarray, Array]:
         """``f_CPA`` (eqs. 14-15) and the predicted smallest future closest approach (m), per candidate ``(n,)``;
         near land, plus the land penalty (:mod:`usvlab_avoidance.static`), the closest approach including land."""
@@ -281,6 +324,20 @@ class VelocitySearchPolicy(AvoidancePolicy):
             clear = self.land.clear_velocities(p_a, v, self._speed_now)
         self._land_free = (v, (float(p_a[0]), float(p_a[1])), clear)
         return free & clear
+
+    def kept_free(self, p_a: Array, v: Array, obstacles: Obstacles, restricted: np.ndarray) -> np.ndarray:
+        """:meth:`free_velocities` for a decision in force: outside the cones shrunk by the hysteresis."""
+        with self._cones(self.tvo_kept):
+            return self.free_velocities(p_a, v, obstacles, restricted)
+
+    @contextmanager
+    def _cones(self, tvo: TotalVelocityObstacle) -> Iterator[None]:
+        """The TVO test with ``tvo``'s cones for the time of a block."""
+        present, self.tvo = self.tvo, tvo
+        try:
+            yield
+        finally:
+            self.tvo = present
 
     # -- decision ---------------------------------------------------------------------------
     def decide(self, t: float, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand) -> AvoidanceDecision:
@@ -362,13 +419,26 @@ class VelocitySearchPolicy(AvoidancePolicy):
         v_own = ned_velocity(eta, nu)
         # the guidance command predicted once: the risk check and the hand-back's margin checks share it
         prediction = self.predict(eta, nu, np.array([u_d]), np.array([psi_d]))
-        risk = self.risk.risk_each(prediction, obstacles, u_d, psi_d)
+        t_i = float(prediction[0][0])
+        path = self.guidance_path(t, eta, nu, command, t_i + self.params.t_max + self.params.handback_time_margin)
+        if path is None:
+            risk = self.risk.risk_each(prediction, obstacles, u_d, psi_d)
+        else:
+            risk = self.risk.along(path, obstacles, t_i + self.params.t_max)[0]
+
+        def margin_risk(screen: RiskScreen) -> np.ndarray:
+            if path is not None:
+                port = self.duties.port_turn_at_risk(eta, nu, path, obstacles, codes, self.params.t_max)
+                alongside = self.duties.not_past(eta, obstacles)
+                return screen.along(path, obstacles, t_i + screen.t_max)[0] | port | alongside
+            return screen.risk_each(prediction, obstacles, u_d, psi_d) | screen.risk_each(prediction, obstacles, u_d, psi_d, True)
+
         duties, kept = self.duties, self.decisions.kept
         if kept is None and not risk.any():
             if duties.any_latched:
                 duties.release(eta, v_own, obstacles, risk)
             return pf
-        codes = duties.latch(eta, nu, obstacles, risk)
+        codes = duties.latch(eta, nu, obstacles, risk, None if kept is None else kept.origin)
         acting = duties.acting(eta, v_own, obstacles, codes, risk)
         threat = risk & acting
         if kept is None:
@@ -378,16 +448,17 @@ class VelocitySearchPolicy(AvoidancePolicy):
             kept = self.decisions.start(t, u_d, psi_d)
         kept.threats |= {n for n, th in zip(obstacles.names, threat) if th}
         threatened = bool(threat.any())
-        if self.handback.due(t, kept, threatened, (u_d, psi_d), prediction, obstacles, acting, eta, v_own):
+        if self.handback.due(t, kept, threatened, margin_risk, obstacles, acting, eta, v_own):
             self.decisions.end()
             duties.release(eta, v_own, obstacles, risk)
             return pf
         restricted = duties.restricted(codes, acting)
-        verdict = self.decisions.verdict(kept, t, threatened, eta, nu, obstacles, restricted)
+        # reviewed while the guidance's path is not clear: at risk, or within the hand-back's margins of any vessel
+        blocked = threatened or kept.free_since is None
+        verdict = self.decisions.verdict(kept, t, blocked, eta, nu, obstacles, restricted, u_d)
         if verdict is Verdict.KEEP:
             return AvoidanceDecision(kept.speed, kept.heading, "avoiding")
-        review = verdict is Verdict.REVIEW
-        return self._search_again(t, eta, nu, obstacles, command, kept, codes, acting, threat, restricted, review)
+        return self._search_again(t, eta, nu, obstacles, command, kept, codes, acting, threat, restricted, verdict)
 
     def _search_again(
         self,
@@ -401,25 +472,47 @@ class VelocitySearchPolicy(AvoidancePolicy):
         acting: np.ndarray,
         threat: np.ndarray,
         restricted: np.ndarray,
-        review: bool,
+        verdict: Verdict,
     ) -> AvoidanceDecision:
-        """A search within an episode under the COLREG duties; a ``review`` keeps the decision in force unless the
-        new one is clearly cheaper (eq. 16 at the present command)."""
+        """A search within an episode under the COLREG duties; a review keeps the decision in force unless the
+        new one is clearly cheaper (eq. 16 at the present command), a progress review unless the new one brings the
+        own ship nearer its goal faster."""
         duties, names = self.duties, obstacles.names
+        review = verdict is not Verdict.SEARCH
         no_port = duties.no_port_turn(eta, obstacles, codes, acting, review)
-        decision = self._search(
-            eta, nu, obstacles, command, restricted, no_port, duties.first_action(names, threat), duties.sides(names)
+        constraints = SideConstraints(
+            restricted,
+            no_port,
+            not review and duties.first_action(names, threat),  # a review corrects a course that keeps clear already
+            duties.sides(names),
+            duties.no_astern(names),
+            duties.port_limit(eta, ned_velocity(eta, nu), obstacles, no_port),
         )
-        if review:
+        # a decision that makes no progress is reviewed against the candidates around the guidance's command
+        centre = float(command.heading[0]) if verdict is Verdict.PROGRESS else None
+        with self._cones(self.tvo_review if review else self.tvo):
+            decision = self.search.run(eta, nu, obstacles, command, constraints, centre)
+        if verdict is Verdict.REVIEW:
             u_d, psi_d = float(command.speed[0]), float(command.heading[0])
             kept_cost = self.cost.base(kept.speed, kept.heading, u_d, psi_d)
             new_cost = self.cost.base(decision.speed, decision.heading, u_d, psi_d)
-            if self.decisions.review_keeps(kept_cost, new_cost, decision):
-                kept.searched_at = t
-                return AvoidanceDecision(kept.speed, kept.heading, "avoiding", searched=True)
+            keep = self.decisions.review_keeps(kept_cost, new_cost, decision) or not self._apparent(kept, decision)
+        else:
+            keep = verdict is Verdict.PROGRESS and self.decisions.progress_keeps(kept, decision, eta)
+        if keep:
+            kept.searched_at = t
+            return AvoidanceDecision(kept.speed, kept.heading, "avoiding")  # kept: not a decision of this search
         kept.adopt(t, decision)
         duties.note_decision(eta, decision, obstacles, kept.threats)
         return decision
+
+    def _apparent(self, kept: KeptDecision, new: AvoidanceDecision) -> bool:
+        """A review's change of the decision in force is readily apparent (rule 8(b): a succession of small
+        alterations is avoided): its course by at least ``min_alteration_deg``, or its speed by ``min_speed_change``
+        of the kept speed."""
+        p = self.params
+        turn = abs(math.degrees(wrap_angle(new.heading - kept.heading)))
+        return turn >= p.min_alteration_deg - 1e-6 or abs(new.speed - kept.speed) >= p.min_speed_change * kept.speed - 1e-9
 
     def _search(
         self,
@@ -481,10 +574,49 @@ class PVO(VelocitySearchPolicy):
             p.rollout_cap,
             p.post_manoeuvre_velocity == "candidate",
         )
+        route = context.route
+        self._guidance_cache: tuple[float, GuidancePath, tuple[float, float]] | None = None
+        self.guidance_prediction: LOSGuidancePrediction | None = None
+        if p.guidance_prediction == "los" and route is not None and len(route) >= 2:
+            self.guidance_prediction = LOSGuidancePrediction(
+                context.rollout,
+                np.asarray(route, dtype=float),
+                p.guidance_lookahead,
+                p.prediction_step or context.dt,
+                p.guidance_segment,
+            )
 
     def _longest_manoeuvre(self) -> float:
         """``rollout_cap`` (s)."""
         return float(self.params.rollout_cap)
+
+    def guidance_path(self, t: float, eta: Array, nu: Array, command: GuidanceCommand, horizon: float) -> GuidancePath | None:
+        """With ``guidance_prediction: los``, the closed loop under LOS towards the route
+        (:class:`~usvlab_avoidance.prediction.LOSGuidancePrediction`), ``None`` where LOS does not explain the command.
+
+        A path is predicted again only when the ship has left the last one (by 0.3 m or 0.5 deg, as while it
+        avoids), after 10 s, or for another command speed or leg; otherwise the last one is read from where the
+        ship is on it (the same path: the ship follows the law it predicts)."""
+        los = self.guidance_prediction
+        if los is None or command.path_angle is None:
+            return None
+        u_d, psi_d, leg = float(command.speed[0]), float(command.heading[0]), float(command.path_angle[0])
+        cached = self._guidance_cache
+        if cached is not None and self.disturbed.calm:
+            t0, last, key = cached
+            age = t - t0
+            if key == (u_d, leg) and age <= GUIDANCE_REUSE - 1e-9 and last.t[-1] >= age + horizon - 1e-9:
+                p, h = last.at(age)
+                on_it = math.hypot(p[0] - eta[0], p[1] - eta[1]) < 0.3 and abs(wrap_angle(h - float(eta[2]))) < math.radians(0.5)
+                if on_it or age < GUIDANCE_PERIOD - 1e-9:
+                    return last.since(age, eta[:2], ned_velocity(eta, nu), float(eta[2]))
+        e = float(command.cross_track_error[0])
+        if self.disturbed.calm:
+            path = los(eta, nu, u_d, psi_d, leg, e, horizon + GUIDANCE_REUSE)
+        else:
+            path = los(eta, self.disturbed.water_nu(eta, nu), u_d, psi_d, leg, e, horizon, self.disturbed.now)
+        self._guidance_cache = None if path is None else (t, path, (u_d, leg))
+        return path
 
     def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> Prediction:
         """Closed-loop prediction, eqs. (11)-(12): the state when the heading change is accomplished (through the

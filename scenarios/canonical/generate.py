@@ -16,7 +16,15 @@ and the target's course (deg, clockwise from north) and speed (m/s):
   speed until the give-way vessel evidently does not act, then do not alter to port;
 * ``overtaking``: target ahead on the same course at half the speed; own role overtaking
   (rule 13): keep out of its way until past and clear;
+* ``overtaking_<pct>pct``: the same at ``pct`` % of the own speed (35, 70 or 75): a slower vessel
+  on the own route that keeps sailing along it, through the goal and beyond; the own ship must
+  get past it and back to the route ahead of it (or behind it, if it cannot get ahead) and reach
+  the goal;
 * ``overtaken``: target astern on the same course at 1.5 times the speed; own role stand-on.
+
+A part may meet the own ship's nominal position at another time than t = 50 s (:data:`MEET_TIME`,
+suffix ``_late``: t = 90 s, 200 m further along the route), so that two vessels on the route (a
+second slower vessel, a vessel meeting head-on) are not at the same point at the same time.
 
 The files are generated, not edited: change this script and run it again.
 """
@@ -45,6 +53,17 @@ PARTS: dict[str, tuple[float, float, str, str, str]] = {
     "overtaking": (0.0, 2.5, "overtaking", "overtaking", "keep out of the way until past and clear"),
     "overtaken": (0.0, 7.5, "overtaken", "stand_on", "keep course and speed, then act as stand-on vessel"),
 }
+#: The slower vessels on the own route (rule 13), at 35, 70 and 75 % of the own speed.
+for _pct in (35, 70, 75):
+    PARTS[f"overtaking_{_pct}pct"] = (
+        0.0,
+        OWN_SPEED * _pct / 100.0,
+        "overtaking",
+        "overtaking",
+        "keep out of the way until past and clear, back to the route ahead of it, reach the goal",
+    )
+#: Parts that meet the own ship's nominal position later than T_MEET (s): the part's name with ``_late``.
+MEET_TIME: dict[str, float] = {"_late": 90.0}
 
 SUITE: list[tuple[str, ...]] = [
     # one target
@@ -72,14 +91,33 @@ SUITE: list[tuple[str, ...]] = [
     ("head_on", "stand_on_045", "stand_on_135"),
     ("give_way_225", "give_way_270", "give_way_315"),
     ("overtaking", "head_on", "give_way_270"),
+    # a slower vessel on the route to the goal and beyond (rule 13, then back to the route ahead of it)
+    ("overtaking_35pct",),
+    ("overtaking_70pct",),
+    ("overtaking_75pct",),
+    ("overtaking_70pct", "give_way_270"),
+    ("overtaking_70pct", "give_way_315"),
+    ("overtaking_70pct", "stand_on_090"),
+    ("overtaking_70pct", "head_on_late"),
+    ("overtaking_75pct", "overtaking_35pct_late"),
 ]
+
+
+def kind_of(part: str) -> tuple[str, float]:
+    """The part's entry in :data:`PARTS` and the time (s) it meets the own ship's nominal position."""
+    for suffix, t_meet in MEET_TIME.items():
+        if part.endswith(suffix):
+            return part[: -len(suffix)], t_meet
+    return part, T_MEET
 
 
 def target(part: str, index: int) -> dict[str, object]:
     """Obstacle mapping of ``part`` on a collision course with the nominal own ship."""
-    course, speed, *_ = PARTS[part]
+    kind, t_meet = kind_of(part)
+    course, speed, *_ = PARTS[kind]
     c = math.radians(course)
-    start = (MEET[0] - T_MEET * speed * math.cos(c), MEET[1] - T_MEET * speed * math.sin(c))
+    meet = (OWN_SPEED * t_meet, 0.0)
+    start = (meet[0] - t_meet * speed * math.cos(c), meet[1] - t_meet * speed * math.sin(c))
     return {"name": f"T{index + 1}", "position": [round(start[0], 6), round(start[1], 6)], "heading_deg": course, "speed": speed}
 
 
@@ -92,11 +130,15 @@ def scenario(parts: tuple[str, ...]) -> tuple[str, dict[str, object], str]:
         "position (250, 0) at t = 50 s. Targets:",
     ]
     for i, part in enumerate(parts):
-        course, speed, kind, role, duty = PARTS[part]
-        lines.append(f"  T{i + 1}: {kind}, course {course:g} deg, {speed:g} m/s; own role {role}: {duty}.")
+        base, t_meet = kind_of(part)
+        course, speed, kind, role, duty = PARTS[base]
+        when = "" if t_meet == T_MEET else f", meeting the nominal own ship at t = {t_meet:g} s"
+        lines.append(f"  T{i + 1}: {kind}, course {course:g} deg, {speed:g} m/s{when}; own role {role}: {duty}.")
     data = {
         "name": name,
-        "description": "; ".join(f"T{i + 1} {PARTS[p][2]} (own role {PARTS[p][3]})" for i, p in enumerate(parts)),
+        "description": "; ".join(
+            f"T{i + 1} {PARTS[kind_of(p)[0]][2]} (own role {PARTS[kind_of(p)[0]][3]})" for i, p in enumerate(parts)
+        ),
         "duration": 200.0,
         "dt": 0.1,
         "d_min": D_MIN,
