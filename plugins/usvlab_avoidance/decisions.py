@@ -101,7 +101,7 @@ class KeepingSettings:
     review_period: float | None
     review_gain: float
     goal: tuple[float, float, float] | None = None
-    progress_period: float = 5.0
+    progress_period: float = 10.0
     progress_fraction: float = 0.0
 
 

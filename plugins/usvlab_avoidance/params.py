@@ -98,7 +98,9 @@ class SearchParams(ComponentParams):
         "that brings the ship nearer its goal faster (by 0.1 m/s); False: only the reviews of review_period (pvo: "
         "True)",
     )
-    progress_period: float = Field(5.0, gt=0, description="how often a decision that makes no progress is reviewed, s")
+    progress_period: float = Field(
+        10.0, gt=0, description="how often (and how long after its search) a decision that makes no progress is reviewed, s"
+    )
     progress_fraction: float = Field(
         0.6,
         ge=0,

@@ -7,6 +7,7 @@ NED position (m) and velocity (m/s) then (:data:`usvlab_avoidance.screening.Pred
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -157,16 +158,8 @@ class LOSGuidancePrediction:
         return psi_p, e, psi_p + math.atan(-e / self.lookahead)
 
     def _times(self, horizon: float) -> Array:
-        """The sample times (s) of a path over ``horizon``: every ``segment`` for the first 20 s, every two segments
-        to 40 s, every four beyond (the LOS heading changes fastest in the first turn); each a whole number of
-        rollout steps."""
-        out, t = [0.0], 0.0
-        while t < horizon - 1e-9:
-            h = self.segment * (1 if t < 20.0 else 2 if t < 40.0 else 4)
-            h = max(1, round(h / self.step)) * self.step
-            t = t + h
-            out.append(t)
-        return np.asarray(out)
+        """The sample times (s) of a path over ``horizon`` (:func:`path_times`)."""
+        return path_times(self.segment, self.step, round(horizon, 6))
 
     @staticmethod
     def _settled(eta: Array, nu: Array, speed: float, psi_p: float, e: float) -> bool:
@@ -256,3 +249,19 @@ class LOSGuidancePrediction:
             assert disturbance is not None
             vel = disturbance.ground_velocity(vel)
         return GuidancePath(t, pos, vel, hdg)
+
+
+@functools.lru_cache(maxsize=256)
+def path_times(segment: float, step: float, horizon: float) -> Array:
+    """The sample times (s) of a guidance path over ``horizon``: every ``segment`` for the first 20 s, every two
+    segments to 40 s, every four beyond (the LOS heading changes fastest in the first turn); each a whole number of
+    rollout steps of ``step`` (s).  Read only (shared between calls)."""
+    out, t = [0.0], 0.0
+    while t < horizon - 1e-9:
+        h = segment * (1 if t < 20.0 else 2 if t < 40.0 else 4)
+        h = max(1, round(h / step)) * step
+        t = t + h
+        out.append(t)
+    times = np.asarray(out)
+    times.setflags(write=False)
+    return times

@@ -575,7 +575,7 @@ class PVO(VelocitySearchPolicy):
             p.post_manoeuvre_velocity == "candidate",
         )
         route = context.route
-        self._guidance_cache: tuple[float, GuidancePath, tuple[float, float]] | None = None
+        self._guidance_cache: tuple[float, GuidancePath, tuple[float, float], float] | None = None
         self.guidance_prediction: LOSGuidancePrediction | None = None
         if p.guidance_prediction == "los" and route is not None and len(route) >= 2:
             self.guidance_prediction = LOSGuidancePrediction(
@@ -603,19 +603,22 @@ class PVO(VelocitySearchPolicy):
         u_d, psi_d, leg = float(command.speed[0]), float(command.heading[0]), float(command.path_angle[0])
         cached = self._guidance_cache
         if cached is not None and self.disturbed.calm:
-            t0, last, key = cached
+            t0, last, key, asked = cached
             age = t - t0
-            if key == (u_d, leg) and age <= GUIDANCE_REUSE - 1e-9 and last.t[-1] >= age + horizon - 1e-9:
+            at_goal = last.t[-1] < asked - 1e-9  # the path ended at the goal: it covers all there is
+            covers = last.t[-1] >= age + horizon - 1e-9 or (at_goal and age < last.t[-1])
+            if key == (u_d, leg) and age <= GUIDANCE_REUSE - 1e-9 and covers:
                 p, h = last.at(age)
                 on_it = math.hypot(p[0] - eta[0], p[1] - eta[1]) < 0.3 and abs(wrap_angle(h - float(eta[2]))) < math.radians(0.5)
                 if on_it or age < GUIDANCE_PERIOD - 1e-9:
                     return last.since(age, eta[:2], ned_velocity(eta, nu), float(eta[2]))
         e = float(command.cross_track_error[0])
+        asked = horizon + GUIDANCE_REUSE
         if self.disturbed.calm:
-            path = los(eta, nu, u_d, psi_d, leg, e, horizon + GUIDANCE_REUSE)
+            path = los(eta, nu, u_d, psi_d, leg, e, asked)
         else:
             path = los(eta, self.disturbed.water_nu(eta, nu), u_d, psi_d, leg, e, horizon, self.disturbed.now)
-        self._guidance_cache = None if path is None else (t, path, (u_d, leg))
+        self._guidance_cache = None if path is None else (t, path, (u_d, leg), asked)
         return path
 
     def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> Prediction:
