@@ -35,6 +35,7 @@ nav:
       - usvlab.app.marl: reference/usvlab.app.marl.md
   - Reproducing the paper: paper.md
   - Beyond the paper: beyond.md
+  - "Seamanship: what PVO's defaults fixed": seamanship.md
   - "The sea as it is":
       - Disturbances and land in the loop: world.md
       - Disturbance models: disturbances.md
