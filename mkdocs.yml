@@ -30,6 +30,7 @@ nav:
       - usvlab.contract.environment: reference/usvlab.contract.environment.md
       - usvlab.contract.learning: reference/usvlab.contract.learning.md
       - usvlab.contract.sensing: reference/usvlab.contract.sensing.md
+      - usvlab.contract.geo: reference/usvlab.contract.geo.md
       - usvlab.app.gym: reference/usvlab.app.gym.md
       - usvlab.app.gym_vector: reference/usvlab.app.gym_vector.md
       - usvlab.app.marl: reference/usvlab.app.marl.md

@@ -19,6 +19,45 @@ from usvlab.contract.cpa import EPS_SPEED
 
 BoolArray = NDArray[np.bool_]
 
+# ``math.hypot`` costs some 20 ns in compiled code, ``sqrt(x*x + y*y)`` 2 ns; the second is within two ulps of the
+# first (relative 4.5e-16) while neither square under- or overflows.  The kernels below take the square root and
+# call ``hypot`` only where that could change the answer: a comparison within BAND of its bound, a new smallest
+# distance.  Their answers are exactly the hypot-based ones of the numpy reference.
+BAND = 1e-15
+TINY = 1e-140  # below this a component's square loses precision (subnormal); hypot decides
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _lt(x: float, y: float, r: float) -> bool:
+    """``hypot(x, y) < r``."""
+    s = math.sqrt(x * x + y * y)
+    if s < r * (1.0 - BAND) and s > TINY:
+        return True
+    if s > r * (1.0 + BAND):
+        return False
+    return math.hypot(x, y) < r
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _le(x: float, y: float, r: float) -> bool:
+    """``hypot(x, y) <= r``."""
+    s = math.sqrt(x * x + y * y)
+    if s < r * (1.0 - BAND) and s > TINY:
+        return True
+    if s > r * (1.0 + BAND):
+        return False
+    return math.hypot(x, y) <= r
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _min_hypot(x: float, y: float, smallest: float) -> float:
+    """``min(smallest, hypot(x, y))``, the hypot taken only when it may be the smaller."""
+    s = math.sqrt(x * x + y * y)
+    if s > smallest * (1.0 + BAND):
+        return smallest
+    h = math.hypot(x, y)
+    return h if h < smallest else smallest
+
 
 @numba.njit(cache=True, nogil=True)
 def screen_candidates(
@@ -48,15 +87,12 @@ def screen_candidates(
             by = p_b[j, 1] + v_b[j, 1] * t_i[i]
             dx, dy = bx - p_i[i, 0], by - p_i[i, 1]
             wx, wy = v_i[i, 0] - v_b[j, 0], v_i[i, 1] - v_b[j, 1]
-            dist = math.hypot(dx, dy)
             w2 = wx * wx + wy * wy
             t = (dx * wx + dy * wy) / w2 if w2 > eps2 else 0.0
-            d = math.hypot(wx * t - dx, wy * t - dy)
-            if dist <= d_min or (t >= 0.0 and t <= t_max and d <= d_min):
+            rx, ry = wx * t - dx, wy * t - dy
+            if not risk and (_le(dx, dy, d_min) or (t >= 0.0 and t <= t_max and _le(rx, ry, d_min))):
                 risk = True
-            f = d if t > 0.0 else dist
-            if f < future:
-                future = f
+            future = _min_hypot(rx, ry, future) if t > 0.0 else _min_hypot(dx, dy, future)
         risk_out[i] = risk
         future_out[i] = future
 
@@ -72,8 +108,7 @@ def _risk_per_obstacle(
         wx, wy = v_i[0] - v_b[j, 0], v_i[1] - v_b[j, 1]
         w2 = wx * wx + wy * wy
         t = (dx * wx + dy * wy) / w2 if w2 > eps2 else 0.0
-        d = math.hypot(wx * t - dx, wy * t - dy)
-        risk_out[j] = math.hypot(dx, dy) <= d_min or (t >= 0.0 and t <= t_max and d <= d_min)
+        risk_out[j] = _le(dx, dy, d_min) or (t >= 0.0 and t <= t_max and _le(wx * t - dx, wy * t - dy, d_min))
 
 
 def risk_per_obstacle(p_i: Array, v_i: Array, t_i: float, p_b: Array, v_b: Array, d_min: float, t_max: float) -> BoolArray:
@@ -106,7 +141,7 @@ def outside_tvo(
     eps2 = EPS_SPEED * EPS_SPEED
     finite = horizon < math.inf
     for j in range(m):
-        if math.hypot(p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1]) < radii[j]:
+        if _lt(p_b[j, 0] - p_a[0], p_b[j, 1] - p_a[1], radii[j]):
             free_out[:] = False  # inside a position obstacle: every velocity is in the TVO
             return
     for i in range(n):
@@ -117,11 +152,10 @@ def outside_tvo(
             w2 = wx * wx + wy * wy
             along = dx * wx + dy * wy
             t = along / w2 if w2 > eps2 else 0.0
-            d = math.hypot(wx * t - dx, wy * t - dy)
             radius = radii[j]
-            hit = t > 0.0 and d < radius
+            hit = t > 0.0 and _lt(wx * t - dx, wy * t - dy, radius)
             if hit and finite and t > horizon:
-                hit = math.hypot(wx * horizon - dx, wy * horizon - dy) < radius
+                hit = _lt(wx * horizon - dx, wy * horizon - dy, radius)
             if hit:
                 ok = False
                 break
@@ -175,9 +209,7 @@ def _distance_after(p_i: Array, v_i: Array, t_i: Array, p_b: Array, v_b: Array, 
         ox, oy = p_i[i, 0] + v_i[i, 0] * horizon, p_i[i, 1] + v_i[i, 1] * horizon
         nearest = math.inf
         for j in range(m):
-            d = math.hypot(ox - (p_b[j, 0] + v_b[j, 0] * t_end), oy - (p_b[j, 1] + v_b[j, 1] * t_end))
-            if d < nearest:
-                nearest = d
+            nearest = _min_hypot(ox - (p_b[j, 0] + v_b[j, 0] * t_end), oy - (p_b[j, 1] + v_b[j, 1] * t_end), nearest)
         out[i] = nearest
 
 
@@ -192,6 +224,42 @@ def distance_after(p_i: Array, v_i: Array, t_i: Array, p_b: Array, v_b: Array, h
         np.ascontiguousarray(p_b, dtype=np.float64),
         np.ascontiguousarray(v_b, dtype=np.float64),
         float(horizon),
+        out,
+    )
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _path_distances(t: Array, p: Array, p_b: Array, v_b: Array, out: Array) -> None:
+    k, m = t.shape[0], p_b.shape[0]
+    for j in range(m):
+        # the relative position at the first sample; then, interval by interval, its nearest point to the origin
+        ax, ay = p[0, 0] - (p_b[j, 0] + v_b[j, 0] * t[0]), p[0, 1] - (p_b[j, 1] + v_b[j, 1] * t[0])
+        if k == 1:  # a path that ends where it starts (at the goal)
+            out[j] = math.hypot(ax, ay)
+            continue
+        nearest = math.inf
+        for i in range(1, k):
+            bx, by = p[i, 0] - (p_b[j, 0] + v_b[j, 0] * t[i]), p[i, 1] - (p_b[j, 1] + v_b[j, 1] * t[i])
+            dx, dy = bx - ax, by - ay
+            dd = dx * dx + dy * dy
+            s = -(ax * dx + ay * dy) / (dd if dd > 0.0 else 1.0)
+            s = min(max(s, 0.0), 1.0)
+            nearest = _min_hypot(ax + s * dx, ay + s * dy, nearest)
+            ax, ay = bx, by
+        out[j] = nearest
+
+
+def path_distances(t: Array, p: Array, p_b: Array, v_b: Array) -> Array:
+    """Per obstacle ``(m,)``, its smallest distance (m) from the own ship's path sampled at times ``t`` (s) ``(k,)``
+    at positions ``p`` ``(k, 2)``, the obstacle moving from ``p_b`` with ``v_b`` and the relative motion between two
+    samples taken as linear."""
+    out = np.empty(p_b.shape[0])
+    _path_distances(
+        np.ascontiguousarray(t, dtype=np.float64),
+        np.ascontiguousarray(p, dtype=np.float64),
+        np.ascontiguousarray(p_b, dtype=np.float64),
+        np.ascontiguousarray(v_b, dtype=np.float64),
         out,
     )
     return out

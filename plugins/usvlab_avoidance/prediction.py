@@ -16,6 +16,7 @@ import numpy as np
 from usvlab import Array, ClosedLoopRollout
 from usvlab.contract.environment import DisturbanceEstimate
 from usvlab.contract.kinematics import body_to_ned, course_velocity, wrap_angle
+from usvlab.contract.rollout import guided, leg_passed, on_line
 
 from .screening import GuidancePath, Prediction
 
@@ -80,7 +81,7 @@ class ClosedLoopPrediction:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps)
         else:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps, disturbance=disturbance)
-        if not (np.isfinite(res.eta).all() and np.isfinite(res.nu).all()):
+        if not math.isfinite(float(np.add.reduce(res.eta, axis=None)) + float(np.add.reduce(res.nu, axis=None))):
             raise FloatingPointError(
                 "the closed-loop prediction diverged (non-finite predicted state): "
                 "the controller gains or the plant make the loop unstable"
@@ -161,23 +162,6 @@ class LOSGuidancePrediction:
         """The sample times (s) of a path over ``horizon`` (:func:`path_times`)."""
         return path_times(self.segment, self.step, round(horizon, 6))
 
-    @staticmethod
-    def _settled(eta: Array, nu: Array, speed: float, psi_p: float, e: float) -> bool:
-        """On the line at the command's speed: cross-track error, heading error, surge error, sway and yaw rate small."""
-        return (
-            abs(e) < 0.5
-            and abs(wrap_angle(float(eta[2]) - psi_p)) < math.radians(0.5)
-            and abs(float(nu[0]) - speed) < 0.05
-            and abs(float(nu[1])) < 0.05
-            and abs(float(nu[2])) < math.radians(0.2)
-        )
-
-    def _passed(self, x: float, y: float, leg: int) -> bool:
-        """The end of ``leg`` is passed along it."""
-        a, b = self.route[leg - 1], self.route[leg]
-        dx, dy = float(b[0] - a[0]), float(b[1] - a[1])
-        return (x - float(a[0])) * dx + (y - float(a[1])) * dy >= dx * dx + dy * dy
-
     def __call__(
         self,
         eta: Array,
@@ -192,7 +176,6 @@ class LOSGuidancePrediction:
         """The path over ``horizon`` (s) from the state ``eta``, ``nu`` (``nu`` through the water) under the command
         ``speed`` (m/s), ``heading`` (rad) of the leg of ``path_angle`` (rad) at ``cross_track`` (m); ``None`` if the
         law does not explain the command."""
-        # long: one loop over the segments, the rollout of each and the settled run along the route
         leg = self.leg_of(eta, path_angle, cross_track)
         if leg is None:
             return None
@@ -200,49 +183,18 @@ class LOSGuidancePrediction:
         if abs(wrap_angle(psi_los - heading)) > self.agreement:
             return None
         last = len(self.route) - 1
-        if leg == last and self._passed(float(eta[0]), float(eta[1]), leg):
+        if leg == last and leg_passed(self.route, leg, float(eta[0]), float(eta[1])):
             return None  # beyond the goal: what the law does there is the command's constant course
         calm = disturbance is None or disturbance.is_calm
-        if calm and self._settled(eta, nu, speed, psi_p, e):
+        if calm and on_line(eta, nu, speed, psi_p, e):
             return None  # on the line already: the constant course is the law's path
         t = self._times(horizon)
-        n = len(t)
-        pos, vel, hdg = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-        e_k, n_k = np.asarray(eta, dtype=float), np.asarray(nu, dtype=float)
-        speeds, ref = np.array([speed]), np.empty(1)
-        settled = False
-        for k in range(n):
-            x, y, psi = float(e_k[0]), float(e_k[1]), float(e_k[2])
-            u, v = float(n_k[0]), float(n_k[1])
-            c, s = math.cos(psi), math.sin(psi)
-            pos[k, 0], pos[k, 1], hdg[k] = x, y, psi
-            vel[k, 0], vel[k, 1] = c * u - s * v, s * u + c * v
-            if k == n - 1:
-                break
-            h = float(t[k + 1] - t[k])
-            if self._passed(x, y, leg):
-                if leg == last:  # the goal: the path ends there
-                    n = k + 1
-                    break
-                leg, settled = leg + 1, False
-            psi_p, e, _ = self._los(x, y, leg)
-            # the heading LOS asks for half-way through the segment (the law is sampled every step, not held)
-            psi_ref = self._los(x + 0.5 * h * float(vel[k, 0]), y + 0.5 * h * float(vel[k, 1]), leg)[2]
-            if not settled and calm:
-                settled = self._settled(e_k, n_k, speed, psi_p, e)
-            if settled:  # on the line: along the route at the command's speed
-                cp, sp = math.cos(psi_p), math.sin(psi_p)
-                e_k = np.array([x + speed * h * cp + e * sp, y + speed * h * sp - e * cp, psi_p])
-                n_k = np.array([speed, 0.0, 0.0])
-                continue
-            ref[0] = psi_ref
-            steps = max(1, int(round(h / self.step)))
-            if calm:
-                res = self.rollout(e_k, n_k, speeds, ref, self.step, 0.0, steps)
-            else:
-                res = self.rollout(e_k, n_k, speeds, ref, self.step, 0.0, steps, disturbance=disturbance)
-            e_k, n_k = res.eta[0], res.nu[0]
-        t, pos, vel, hdg = t[:n], pos[:n], vel[:n], hdg[:n]
+        res = guided(
+            self.rollout, eta, nu, speed, self.route, leg, self.lookahead, t, self.step, disturbance=None if calm else disturbance
+        )
+        n = res.count
+        t, pos, hdg = t[:n], res.eta[:, :2], res.eta[:, 2]
+        vel = body_to_ned(hdg, res.nu)[:, :2]
         if not np.isfinite(pos).all():
             raise FloatingPointError("the closed-loop prediction of the guidance diverged (non-finite predicted state)")
         if not calm:

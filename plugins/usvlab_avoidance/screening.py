@@ -13,6 +13,7 @@ search reaches them (and the prediction) through the policy.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -47,9 +48,11 @@ class GuidancePath:
             return self.position[0], float(self.heading[0])
         if k >= len(self.t):
             return self.position[-1], float(self.heading[-1])
-        w = (age - self.t[k - 1]) / (self.t[k] - self.t[k - 1])
-        dh = float(np.angle(np.exp(1j * (self.heading[k] - self.heading[k - 1]))))
-        return self.position[k - 1] + w * (self.position[k] - self.position[k - 1]), float(self.heading[k - 1]) + w * dh
+        t0, t1 = float(self.t[k - 1]), float(self.t[k])
+        w = (age - t0) / (t1 - t0)
+        h0 = float(self.heading[k - 1])
+        dh = math.remainder(float(self.heading[k]) - h0, 2.0 * math.pi)
+        return self.position[k - 1] + w * (self.position[k] - self.position[k - 1]), h0 + w * dh
 
     def since(self, age: float, position: Array, velocity: Array, heading: float) -> GuidancePath:
         """The same path seen ``age`` s later from the state it predicted for then: times from that moment."""
@@ -183,14 +186,19 @@ class RiskScreen:
         """Eqs. (14)-(15) along a predicted path: per obstacle ``(m,)``, some obstacle, moved linearly, comes within
         ``d_min`` of the path within ``horizon`` (s); and the smallest distance (m) there (the motion between two
         samples of the path taken as linear)."""
-        return along_path(path, obstacles, horizon, self.d_min)
+        return along_path(path, obstacles, horizon, self.d_min, self.compiled)
 
 
-def along_path(path: GuidancePath, obstacles: Obstacles, horizon: float, d_min: float) -> tuple[np.ndarray, Array]:
+def along_path(
+    path: GuidancePath, obstacles: Obstacles, horizon: float, d_min: float, compiled: bool = True
+) -> tuple[np.ndarray, Array]:
     """Per obstacle: its smallest distance (m) from the path within ``horizon`` (s) is at most ``d_min`` (m), and
-    that distance."""
+    that distance (the compiled kernel, or with ``compiled`` off the numpy reference it is tested against)."""
     k = max(2, int(np.searchsorted(path.t, horizon - 1e-9)) + 1)
     t, p = path.t[:k], path.position[:k]
+    if compiled:
+        dist = kernels.path_distances(t, p, obstacles.position, obstacles.velocity)
+        return dist <= d_min, dist
     rel = p[:, None, :] - (obstacles.position[None, :, :] + obstacles.velocity[None, :, :] * t[:, None, None])
     if len(t) == 1:  # a path that ends where it starts (at the goal)
         now = np.hypot(rel[0, :, 0], rel[0, :, 1])

@@ -19,6 +19,7 @@ import numpy as np
 from usvlab import Array, AvoidanceDecision, GuidanceCommand, Obstacles
 from usvlab.contract.kinematics import course_velocity, wrap_angle
 
+from . import kernels
 from .screening import CandidateModel
 from .velocity_obstacle import V2_PASS_B_TO_STARBOARD, V3_PASS_B_TO_PORT, partition
 
@@ -301,7 +302,4 @@ class CandidateSearch:
     ) -> Array:
         """Per candidate, the distance (m) to the nearest obstacle ``horizon`` s after its predicted manoeuvre."""
         t_i, p_i, v_i = self.model.predict(eta, nu, speeds, courses)
-        t_end = t_i[:, None] + horizon
-        p_obs = obstacles.position[None, :, :] + obstacles.velocity[None, :, :] * t_end[..., None]
-        p_own = p_i[:, None, :] + v_i[:, None, :] * horizon
-        return np.asarray(np.hypot(*(p_own - p_obs).transpose(2, 0, 1)).min(axis=1))
+        return kernels.distance_after(p_i, v_i, t_i, obstacles.position, obstacles.velocity, horizon)

@@ -130,6 +130,8 @@ from .static import StaticClearance
 GUIDANCE_REUSE = 10.0
 #: A predicted path of the guidance is predicted again at most this often (s), even while the ship leaves it.
 GUIDANCE_PERIOD = 0.3
+#: Fewest candidates whose prediction :meth:`PVO.predict` keeps for the next call (a search's grid).
+GRID_MEMO = 64
 
 __all__ = ["DEFAULT_RESTRICTED", "PVO", "VO", "EncounterName", "PVOParams", "SearchParams", "VelocitySearchPolicy"]
 
@@ -575,6 +577,7 @@ class PVO(VelocitySearchPolicy):
             p.post_manoeuvre_velocity == "candidate",
         )
         route = context.route
+        self._grid_prediction: tuple[tuple[Any, ...], Prediction] | None = None
         self._guidance_cache: tuple[float, GuidancePath, tuple[float, float], float] | None = None
         self.guidance_prediction: LOSGuidancePrediction | None = None
         if p.guidance_prediction == "los" and route is not None and len(route) >= 2:
@@ -623,7 +626,22 @@ class PVO(VelocitySearchPolicy):
 
     def predict(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> Prediction:
         """Closed-loop prediction, eqs. (11)-(12): the state when the heading change is accomplished (through the
-        water, in the known disturbance; ``nu`` is the motion over ground :meth:`decide` works with)."""
+        water, in the known disturbance; ``nu`` is the motion over ground :meth:`decide` works with).
+
+        The prediction of a whole grid is kept (read-only) for the next call with the same candidate arrays from the
+        same state: the stages of one search (the escape's screen and its distance after the manoeuvre) share it."""
+        key = (speeds, courses, tuple(eta.tolist()), tuple(nu.tolist()), self.disturbed.now)
+        memo = self._grid_prediction
+        if memo is not None:
+            old = memo[0]
+            if old[0] is speeds and old[1] is courses and old[4] is key[4] and old[2:4] == key[2:4]:
+                return memo[1]
         if self.disturbed.calm:
-            return self.prediction(eta, nu, speeds, courses)
-        return self.prediction(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
+            result = self.prediction(eta, nu, speeds, courses)
+        else:
+            result = self.prediction(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
+        if len(speeds) >= GRID_MEMO:
+            for part in result:
+                part.setflags(write=False)
+            self._grid_prediction = (key, result)
+        return result

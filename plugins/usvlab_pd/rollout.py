@@ -18,6 +18,7 @@ import numpy as np
 
 from usvlab import Array, RolloutResult
 from usvlab.contract.environment import DisturbanceEstimate
+from usvlab.contract.rollout import GuidedResult
 
 if TYPE_CHECKING:  # pragma: no cover
     from usvlab_fossen import Fossen3DOF
@@ -133,6 +134,76 @@ def _rollout(
     return total
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _los_at(route: Array, leg: int, lookahead: float, x: float, y: float) -> tuple[float, float, float]:
+    a0, a1, b0, b1 = route[leg - 1, 0], route[leg - 1, 1], route[leg, 0], route[leg, 1]
+    psi_p = math.atan2(b1 - a1, b0 - a0)
+    e = -(x - a0) * math.sin(psi_p) + (y - a1) * math.cos(psi_p)
+    return psi_p, e, psi_p + math.atan(-e / lookahead)
+
+
+@numba.njit(cache=True, nogil=True)
+def _guided(
+    eta0: Array,
+    nu0: Array,
+    speed: float,
+    route: Array,
+    leg: int,
+    lookahead: float,
+    times: Array,
+    dt: float,
+    c: Array,
+    env: Array,
+    eta_out: Array,
+    nu_out: Array,
+) -> int:
+    """:func:`usvlab.contract.rollout.reference_guided` with :func:`_rollout` carrying the ship between samples."""
+    # long: the sample loop of the reference, its settled run along the line and the rollout of each interval
+    calm = env[0] == 0.0 and env[1] == 0.0 and env[2] == 0.0 and env[3] == 0.0 and env[4] == 0.0
+    n = times.shape[0]
+    last = route.shape[0] - 1
+    e_k, n_k = eta0.copy(), nu0.copy()
+    speeds, ref = np.array([speed]), np.empty(1)
+    t1, e1, n1 = np.empty(1), np.empty((1, 3)), np.empty((1, 3))
+    settled = False
+    for k in range(n):
+        eta_out[k, 0], eta_out[k, 1], eta_out[k, 2] = e_k[0], e_k[1], e_k[2]
+        nu_out[k, 0], nu_out[k, 1], nu_out[k, 2] = n_k[0], n_k[1], n_k[2]
+        if k == n - 1:
+            break
+        x, y, psi = e_k[0], e_k[1], e_k[2]
+        h = times[k + 1] - times[k]
+        dx, dy = route[leg, 0] - route[leg - 1, 0], route[leg, 1] - route[leg - 1, 1]
+        if (x - route[leg - 1, 0]) * dx + (y - route[leg - 1, 1]) * dy >= dx * dx + dy * dy:
+            if leg == last:  # the goal: the path ends there
+                return k + 1
+            leg, settled = leg + 1, False
+        psi_p, e, _ = _los_at(route, leg, lookahead, x, y)
+        u, v = n_k[0], n_k[1]
+        cs, sn = math.cos(psi), math.sin(psi)
+        vx, vy = cs * u - sn * v, sn * u + cs * v
+        psi_ref = _los_at(route, leg, lookahead, x + 0.5 * h * vx, y + 0.5 * h * vy)[2]
+        if not settled and calm:
+            settled = (
+                abs(e) < 0.5
+                and abs(_wrap(psi - psi_p)) < math.radians(0.5)
+                and abs(u - speed) < 0.05
+                and abs(v) < 0.05
+                and abs(n_k[2]) < math.radians(0.2)
+            )
+        if settled:  # on the line: along the route at the commanded speed
+            cp, sp = math.cos(psi_p), math.sin(psi_p)
+            e_k[0], e_k[1], e_k[2] = x + speed * h * cp + e * sp, y + speed * h * sp - e * cp, psi_p
+            n_k[0], n_k[1], n_k[2] = speed, 0.0, 0.0
+            continue
+        ref[0] = psi_ref
+        steps = max(1, int(round(h / dt)))
+        _rollout(e_k, n_k, speeds, ref, dt, 0.0, steps, c, t1, e1, n1, env)
+        e_k[0], e_k[1], e_k[2] = e1[0, 0], e1[0, 1], e1[0, 2]
+        n_k[0], n_k[1], n_k[2] = n1[0, 0], n1[0, 1], n1[0, 2]
+    return n
+
+
 class FossenPDRollout:
     """:class:`usvlab.ClosedLoopRollout` for ``fossen3dof`` + ``pd`` + semi-implicit Euler."""
 
@@ -194,6 +265,39 @@ class FossenPDRollout:
             env,
         )
         return RolloutResult(t, eta, nu, int(steps))
+
+    def guided(
+        self,
+        eta0: Array,
+        nu0: Array,
+        speed: float,
+        route: Array,
+        leg: int,
+        lookahead: float,
+        times: Array,
+        dt: float,
+        *,
+        disturbance: DisturbanceEstimate | None = None,
+    ) -> GuidedResult:
+        """The compiled prediction under LOS guidance (see :func:`usvlab.contract.rollout.reference_guided`)."""
+        env = _CALM if disturbance is None or disturbance.is_calm else disturbance.vector
+        n = len(times)
+        eta, nu = np.empty((n, 3)), np.empty((n, 3))
+        count = _guided(
+            np.array(eta0, dtype=float),
+            np.array(nu0, dtype=float),
+            float(speed),
+            np.ascontiguousarray(route, dtype=float),
+            int(leg),
+            float(lookahead),
+            np.ascontiguousarray(times, dtype=float),
+            float(dt),
+            self.coefficients,
+            env,
+            eta,
+            nu,
+        )
+        return GuidedResult(eta[:count], nu[:count], int(count))
 
 
 _CALM = np.zeros(5)

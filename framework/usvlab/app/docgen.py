@@ -74,6 +74,7 @@ REFERENCE_PAGES: dict[str, tuple[str, str]] = {
     "reference/usvlab.contract.environment.md": ("usvlab.contract.environment", "Disturbances and static obstacles"),
     "reference/usvlab.contract.learning.md": ("usvlab.contract.learning", "The rewards of the learning environments"),
     "reference/usvlab.contract.sensing.md": ("usvlab.contract.sensing", "Sensors and trackers"),
+    "reference/usvlab.contract.geo.md": ("usvlab.contract.geo", "Geographic positions and the local NED frame"),
     "reference/usvlab.app.gym.md": ("usvlab.app.gym", "The Gymnasium environment"),
     "reference/usvlab.app.gym_vector.md": ("usvlab.app.gym_vector", "The native vector environment"),
     "reference/usvlab.app.marl.md": ("usvlab.app.marl", "The PettingZoo environment"),

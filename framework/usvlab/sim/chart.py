@@ -7,13 +7,9 @@ replaces by the polygons it holds, projected about the scenario's ``origin`` wit
 :func:`read_geojson`.  This module takes plain data (names, lists of vertices), not scenario
 objects: the loader calls it while it builds one.
 
-**The projection.**  Longitude/latitude on WGS84 become NED metres by PROJ's azimuthal
-equidistant projection centred at the origin (``+proj=aeqd +lat_0=<lat> +lon_0=<lon>
-+datum=WGS84``): the origin is ``[0, 0]``, north is the origin's meridian, and the distance and
-the direction of every point from the origin are the geodesic ones (on the ellipsoid).  Between
-two other points the scale across the radial direction is ``k = (d/R) / sin(d/R) ~ 1 + (d/R)^2
-/ 6`` at a distance ``d`` from the origin: ``4e-6`` at 30 km (4 mm per km), ``1e-5`` at 50 km,
-far below what a chart's coastline is accurate to.  Vertices farther than :data:`MAX_RANGE`
+**The projection.**  Longitude/latitude on WGS84 become NED metres by the azimuthal
+equidistant projection of :mod:`usvlab.contract.geo` centred at the origin, whose scale error
+(``1e-5`` at 50 km) is far below what a chart's coastline is accurate to.  Vertices farther than :data:`MAX_RANGE`
 from the origin are refused: a flat NED frame over more than that is no longer the local frame
 the vessels' kinematics assume.
 
@@ -32,17 +28,16 @@ import json
 import math
 import re
 from collections.abc import Iterator, Mapping, Sequence
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import shapely
-from pyproj import CRS, Transformer
 
 from ..contract.components import Array
 from ..contract.environment import Chart
 from ..contract.errors import ConfigError
+from ..contract.geo import from_ned, to_ned
 
 __all__ = [
     "MAX_RANGE",
@@ -64,27 +59,6 @@ MAX_NAME = 80
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
 _NOT_NAME = re.compile(r"[^A-Za-z0-9_\-]+")
 Problems = list[tuple[str, str]]
-
-
-# --------------------------------------------------------------------------- projection
-@lru_cache(maxsize=64)
-def _transformer(lat: float, lon: float) -> Transformer:
-    """lon/lat (WGS84) <-> east/north (m) about ``(lat, lon)``, azimuthal equidistant."""
-    local = CRS.from_proj4(f"+proj=aeqd +lat_0={lat!r} +lon_0={lon!r} +datum=WGS84 +units=m +no_defs")
-    return Transformer.from_crs(CRS.from_epsg(4326), local, always_xy=True)
-
-
-def to_ned(origin: tuple[float, float], lon: Array, lat: Array) -> Array:
-    """Longitudes and latitudes (deg, WGS84) as NED ``[north, east]`` (m) about ``origin`` ``(lat, lon)``: shape ``(n, 2)``."""
-    east, north = _transformer(float(origin[0]), float(origin[1])).transform(np.asarray(lon, float), np.asarray(lat, float))
-    return np.column_stack([np.atleast_1d(north), np.atleast_1d(east)])
-
-
-def from_ned(origin: tuple[float, float], points: Array) -> tuple[Array, Array]:
-    """NED points ``(n, 2)`` (m) about ``origin`` ``(lat, lon)`` as longitudes and latitudes (deg): :func:`to_ned` inverted."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    lon, lat = _transformer(float(origin[0]), float(origin[1])).transform(pts[:, 1], pts[:, 0], direction="INVERSE")
-    return np.atleast_1d(lon), np.atleast_1d(lat)
 
 
 # --------------------------------------------------------------------------- polygons in NED
