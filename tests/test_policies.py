@@ -277,7 +277,11 @@ def test_give_way_duty_takes_precedence_over_standing_on():
     assert {e["role"] for e in m.encounters.values()} == {"give_way", "stand_on"}
     decisions = df[df["searched"]]
     assert math.degrees(decisions["psi_d"].iloc[0]) >= 30.0 - 1e-6
-    assert (np.degrees(wrap_angle(decisions["psi_d"] - decisions["psi"])) > -1.0).all()
+    # no decision turns to port of the heading the give-way duty began with (the compliance metric's reference;
+    # a review may turn back towards it from the first, larger alteration)
+    start = float(decisions["psi"].iloc[0])
+    assert (np.degrees(wrap_angle(decisions["psi_d"] - start)) > -1.0).all()
+    assert (np.degrees(wrap_angle(df["psi"] - start))[df["avoiding"]] > -5.0).all()
 
 
 def test_a_policy_sees_the_route_and_the_active_leg_as_the_guidance_does(tmp_path):
