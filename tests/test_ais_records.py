@@ -35,12 +35,19 @@ def shipped():
 # ------------------------------------------------------------------------------------------ the shipped recording
 
 
+def _unix_lines(path: Path) -> bytes:
+    """A file's bytes with any CRLF line ends (a checkout's choice) as LF."""
+    return path.read_bytes().replace(b"\r\n", b"\n")
+
+
 def test_shipped_recording_is_small_and_regenerates_byte_for_byte(tmp_path):
     assert SHIPPED.stat().st_size < 300_000
-    assert write_synthetic(tmp_path / "again.nmea").read_bytes() == SHIPPED.read_bytes()
-    assert write_csv(tmp_path / "dma.csv", "dma").read_bytes() == DMA.read_bytes()
-    assert write_csv(tmp_path / "mc.csv", "marinecadastre").read_bytes() == MARINECADASTRE.read_bytes()
-    assert write_synthetic(tmp_path / "other.nmea", seed=1).read_bytes() != SHIPPED.read_bytes()
+    again = write_synthetic(tmp_path / "again.nmea").read_bytes()
+    assert write_synthetic(tmp_path / "twice.nmea").read_bytes() == again
+    assert again == _unix_lines(SHIPPED)
+    assert write_csv(tmp_path / "dma.csv", "dma").read_bytes() == _unix_lines(DMA)
+    assert write_csv(tmp_path / "mc.csv", "marinecadastre").read_bytes() == _unix_lines(MARINECADASTRE)
+    assert write_synthetic(tmp_path / "other.nmea", seed=1).read_bytes() != again
 
 
 def test_shipped_recording_has_the_vessels_names_and_lengths(shipped):

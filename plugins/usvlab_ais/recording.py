@@ -45,6 +45,7 @@ usable position report raises :class:`usvlab.contract.errors.ConfigError` naming
 
 from __future__ import annotations
 
+import io
 import math
 import re
 from collections import Counter
@@ -204,14 +205,13 @@ def _parse_iso(text: str) -> float:
 # --------------------------------------------------------------------------------------------- NMEA
 
 
-def _split_time(line: bytes) -> tuple[float | None, bytes, TagBlock | None]:
-    """(time or None, the sentence without any time, its tag block) of one line; ValueError if malformed."""
+def _split_time(line: bytes) -> tuple[float | None, bytes]:
+    """(time or None, the sentence without any time) of one line; ValueError if its tag block is malformed."""
     when: float | None = None
     match = _LEADING_TIME.match(line)
     if match:
         when = _parse_iso(match.group(1).decode("ascii"))
         line = line[match.end() :]
-    tag: TagBlock | None = None
     if line.startswith(b"\\"):
         end = line.find(b"\\", 1)
         if end < 0:
@@ -224,10 +224,10 @@ def _split_time(line: bytes) -> tuple[float | None, bytes, TagBlock | None]:
         if when is None and tag.receiver_timestamp is not None:
             stamp = float(tag.receiver_timestamp)
             when = stamp / 1000.0 if stamp >= 1e11 else stamp
-    return when, line.strip(), tag
+    return when, line.strip()
 
 
-def _read_nmea(path: Path, raw: bytes) -> tuple[pd.DataFrame, _Static, Counter[str], Counter[str]]:
+def _read_nmea(raw: bytes) -> tuple[pd.DataFrame, _Static, Counter[str], Counter[str]]:
     rows: list[tuple[Any, ...]] = []
     static = _Static()
     messages: Counter[str] = Counter()
@@ -239,7 +239,7 @@ def _read_nmea(path: Path, raw: bytes) -> tuple[pd.DataFrame, _Static, Counter[s
         if not line:
             continue
         try:
-            when, sentence, _tag = _split_time(line)
+            when, sentence = _split_time(line)
         except (ValueError, OverflowError):
             rejects["undecodable"] += 1
             continue
@@ -344,13 +344,11 @@ def _numbers(column: pd.Series) -> np.ndarray:
 
 
 def _read_csv(path: Path, text: str) -> tuple[str, pd.DataFrame, _Static, Counter[str], Counter[str]]:
-    import io
-
     header = text.splitlines()[0] if text else ""
     columns = [c.strip() for c in header.split(",")]
     found = _layout_of(columns)
     if found is None:
-        seen = ", ".join(repr(c) for c in columns[:30]) or "none"
+        seen = ", ".join(repr(c[:40]) for c in columns[:30]) + (", ..." if len(columns) > 30 else "")
         raise ConfigError(
             str(path),
             [("layout", f"not an AIS recording usvlab knows: no NMEA sentences, and the CSV header matches neither "
@@ -469,7 +467,7 @@ def read_recording(path: Path | str, *, field: str = "file") -> Recording:
 
     if _looks_like_nmea(raw):
         layout = "nmea"
-        rows, static, messages, rejects = _read_nmea(path, raw)
+        rows, static, messages, rejects = _read_nmea(raw)
     else:
         try:
             layout, rows, static, messages, rejects = _read_csv(path, raw.decode("utf-8-sig", errors="replace"))

@@ -300,7 +300,7 @@ def write_synthetic(path: Path | str, origin: tuple[float, float] = ORIGIN, star
     path = Path(path)
     lines, _ = nmea_lines(origin, start, seed)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(("\r\n".join(lines) + "\r\n").encode("ascii"))
+    path.write_bytes(("\n".join(lines) + "\n").encode("ascii"))
     return path
 
 
