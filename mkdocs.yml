@@ -43,6 +43,7 @@ nav:
       - Land and charts: land.md
       - Published vessels: vessels.md
       - Sensors and trackers: sensing.md
+      - "Recorded traffic: AIS replay": ais.md
   - Learning methods:
       - Gymnasium environments and trained policies: learning.md
       - Rewards: rewards.md

@@ -344,6 +344,8 @@ def _numbers(column: pd.Series) -> np.ndarray:
 
 
 def _read_csv(path: Path, text: str) -> tuple[str, pd.DataFrame, _Static, Counter[str], Counter[str]]:
+    """The layout, reports, static data, message counts and rejects of a CSV recording ``text`` read from ``path``."""
+    # long: the layout found, every column converted and checked, the rows rejected by reason, one pass each
     header = text.splitlines()[0] if text else ""
     columns = [c.strip() for c in header.split(",")]
     found = _layout_of(columns)

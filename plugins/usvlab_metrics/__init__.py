@@ -4,6 +4,7 @@ compliance evaluation (:mod:`usvlab_metrics.colregs`), and the world's (groundin
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -189,6 +190,8 @@ class InitialGeometry(Metric):
         per: dict[str, dict[str, Any]] = {}
         for o in run.scenario.obstacles:
             col = lambda f, n=o.name: float(row[obstacle_column(n, f)])  # noqa: E731
+            if math.isnan(col("x")):
+                continue  # a recorded vessel not present at the start
             p_b = np.array([col("x"), col("y")])
             course = col("course")
             v_b = course_velocity(np.array([col("speed")]), np.array([course]))[0]

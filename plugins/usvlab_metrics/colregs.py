@@ -139,9 +139,10 @@ class ColregCompliance(Metric):
     params: Params
 
     def compute(self, run: RunRecord) -> dict[str, MetricValue]:
-        from usvlab.contract.trajectory import encounter_geometry
+        from usvlab.contract.trajectory import encounter_geometry, obstacle_column
 
-        geo = {o.name: encounter_geometry(run.scenario, run.trajectory, o.name) for o in run.scenario.obstacles}
+        seen = [o.name for o in run.scenario.obstacles if not run.trajectory[obstacle_column(o.name, "x")].isna().all()]
+        geo = {name: encounter_geometry(run.scenario, run.trajectory, name) for name in seen}  # recorded vessels: those seen
         per = {}
         for n, g in geo.items():
             duty = np.zeros(len(run.trajectory), dtype=bool)  # a give-way duty towards another vessel at risk
@@ -199,7 +200,7 @@ class ColregCompliance(Metric):
         entry: dict[str, Any] = {"type": kind, "role": role, "risk": bool(risk.any()), "at": float(t[k0])}
         if not risk.any():
             return entry
-        k_cpa = k0 + int(np.argmin(dist[k0:]))
+        k_cpa = k0 + int(np.nanargmin(dist[k0:]))  # NaN while a recorded vessel is absent
         w = slice(k0, k_cpa + 1)
         speed = np.hypot(v_a[:, 0], v_a[:, 1])
         u0 = max(float(speed[k0]), 1e-9)

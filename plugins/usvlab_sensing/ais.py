@@ -79,18 +79,34 @@ class AIS(Sensor):
         turning = np.abs(rate) > math.radians(self.params.turn_threshold_deg)
         return np.array([report_interval(self.params.ais_class, float(s), bool(c)) for s, c in zip(sog, turning)])
 
+    def _slots(self, truth: Obstacles) -> np.ndarray:
+        """The index in the scenario's vessels of each vessel of ``truth`` (all of them, or those present)."""
+        if len(truth) == len(self._names):
+            return np.arange(len(self._names))
+        index = {name: j for j, name in enumerate(self._names)}
+        return np.array([index[name] for name in truth.names], dtype=np.intp)
+
     def measure(self, t: float, own_eta: Array, own_nu: Array, truth: Obstacles) -> Measurements:
-        """The reports received at ``t``."""
+        """The reports received at ``t``: of the vessels present (a recorded vessel that appears gets its first report
+        time drawn then; one that is absent sends nothing)."""
         p, rng, eps = self.params, self._rng, 1e-9
-        sog, cog = truth.speed, truth.course
-        rate = np.zeros(len(truth)) if self._course is None else wrap_angle(cog - self._course) / self._dt
-        self._course = cog
+        m = len(self._names)
         if self._next is None:
-            first = self._intervals(sog, rate)
-            self._next = t + (rng.uniform(0.0, first) if p.random_phase else np.zeros(len(truth)))
-        due = np.flatnonzero(self._next <= t + eps)
+            self._next, self._course = np.full(m, np.nan), np.full(m, np.nan)
+        assert self._course is not None
+        slots = self._slots(truth)
+        sog, cog = truth.speed, truth.course
+        previous = self._course[slots]
+        rate = np.where(np.isnan(previous), 0.0, wrap_angle(cog - np.nan_to_num(previous)) / self._dt)
+        self._course[:] = np.nan
+        self._course[slots] = cog
+        new = np.flatnonzero(np.isnan(self._next[slots]))
+        if len(new):  # seen for the first time: the first report within the first interval
+            first = self._intervals(sog[new], rate[new])
+            self._next[slots[new]] = t + (rng.uniform(0.0, first) if p.random_phase else np.zeros(len(new)))
+        due = np.flatnonzero(self._next[slots] <= t + eps)
         if len(due):
-            self._next[due] = t + self._intervals(sog[due], rate[due])
+            self._next[slots[due]] = t + self._intervals(sog[due], rate[due])
         sigma_c = math.radians(p.cog_std_deg)
         for i in due.tolist():
             noise = rng.normal(0.0, 1.0, 4)
@@ -100,7 +116,7 @@ class AIS(Sensor):
             n, e = truth.position[i] + p.position_std * noise[:2]
             s = max(0.0, float(sog[i]) + p.sog_std * noise[2])
             c = float(cog[i]) + sigma_c * noise[3]
-            self._queue.append((t + p.latency, i, (t, n, e, s, c, float(truth.length[i]))))
+            self._queue.append((t + p.latency, int(slots[i]), (t, n, e, s, c, float(truth.length[i]))))
         arrived = [q for q in self._queue if q[0] <= t + eps]
         if not arrived:
             return Measurements.empty(t)

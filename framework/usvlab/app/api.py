@@ -7,16 +7,20 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
+import yaml
 
-from ..contract.defaults import ABLATION_VARIANTS, DEFAULT_POLICIES, FAMILY_DEFAULTS
+from ..contract.components import RecordedTraffic
+from ..contract.defaults import ABLATION_VARIANTS, DEFAULT_POLICIES, FAMILY_DEFAULTS, RECORDED_TRAFFIC
 from ..contract.errors import ConfigError, UsvlabError
 from ..contract.extensions import Executor
-from ..contract.storage import atomic_write_json, file_target, folder_lock
+from ..contract.names import folder_label as safe_label
+from ..contract.storage import atomic_write_json, atomic_write_text, file_target, folder_lock
 from ..contract.trajectory import compute_metrics
 from ..sim.config import (
     Scenario,
@@ -122,6 +126,73 @@ def compose(
         raise UsvlabError(f"{final} exists{via}: pass --force to replace it, or choose another --output")
     sc = load(base, [*([f"name={name}"] if name else []), *overrides], kinds=kinds, registry=registry)
     dump_scenario(sc, output)
+    return sc
+
+
+def recorded_traffic(kind: str | None = None, registry: Registry | None = None) -> type[RecordedTraffic]:
+    """The traffic model class that reads recordings (:data:`usvlab.contract.defaults.RECORDED_TRAFFIC` by default).
+
+    Raises
+    ------
+    UsvlabError
+        If ``kind`` is a traffic model that replays no recording.
+    """
+    kind = kind or RECORDED_TRAFFIC
+    cls = _registry(registry).get("traffic", kind)
+    if not isinstance(cls, RecordedTraffic):
+        raise UsvlabError(f"traffic model {kind!r} replays no recording (it has no summarise and cut_scenario)")
+    return cls
+
+
+def ais_summary(path: str | Path, kind: str | None = None, registry: Registry | None = None) -> dict[str, Any]:
+    """What the recording ``path`` holds (``usvlab ais FILE``): vessels, time span, area, message counts, rejects."""
+    return recorded_traffic(kind, registry).summarise(Path(path))
+
+
+def ais_scenario(
+    path: str | Path,
+    output: str | Path,
+    *,
+    origin: tuple[float, float],
+    start: str | None = None,
+    duration: float = 600.0,
+    route: Sequence[tuple[float, float]] | None = None,
+    speed: float = 5.0,
+    d_min: float | None = None,
+    kind: str | None = None,
+    registry: Registry | None = None,
+    force: bool = False,
+) -> Scenario:
+    """A scenario replaying the recording ``path`` written to ``output`` (``usvlab ais FILE --to-scenario``), with the
+    safe distance ``d_min`` (m; ``None``: the model's choice).
+
+    The recording is named relative to ``output``'s folder; the scenario is loaded (the recording
+    read, the vessels of the window found) before it is written, so a bad window is reported and
+    nothing is written.  ``output`` is written atomically, an existing file replaced only with
+    ``force``.
+    """
+    registry = _registry(registry)
+    final, exists = file_target(output)
+    if exists and not force:
+        raise UsvlabError(f"{final} exists: pass --force to replace it, or choose another --out")
+    recording = Path(path).resolve()
+    folder = final.parent.resolve()
+    file = os.path.relpath(recording, folder)
+    data = recorded_traffic(kind, registry).cut_scenario(
+        recording,
+        origin=origin,
+        start=start,
+        duration=duration,
+        route=route,
+        speed=speed,
+        name=safe_label(final.stem),
+        file=Path(file).as_posix(),
+    )
+    if d_min is not None:
+        data["d_min"] = float(d_min)
+    sc = resolve_scenario(data, source=str(output), registry=registry, base_dir=folder)
+    header = f"# written by usvlab ais {recording.name} --to-scenario: the recording is read again when this file is loaded\n"
+    atomic_write_text(final, header + yaml.safe_dump(data, sort_keys=False))
     return sc
 
 

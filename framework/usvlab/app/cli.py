@@ -612,6 +612,79 @@ def generate(
     typer.echo(f"wrote {len(paths)} scenario(s) to {out}")
 
 
+def _latlon(text: str, option: str) -> tuple[float, float]:
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UsvlabError(f"{option} {text!r}: expected LAT,LON in degrees, e.g. 63.44,10.38") from None
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise UsvlabError(f"{option} {text!r}: latitude within -90..90 and longitude within -180..180 degrees")
+    return lat, lon
+
+
+@app.command()
+@handle_errors
+def ais(
+    file: Annotated[Path, typer.Argument(help="AIS recording: NMEA sentences with times, or a DMA / MarineCadastre CSV")],
+    to_scenario: Annotated[
+        bool, typer.Option("--to-scenario", help="cut a scenario from the recording (needs --origin, --out)")
+    ] = False,
+    origin: Annotated[Optional[str], typer.Option(help="the scenario's NED origin, LAT,LON (deg)")] = None,
+    start: Annotated[
+        Optional[str], typer.Option(help="the recording's time at t = 0, ISO 8601 (default: its first report)")
+    ] = None,
+    duration: Annotated[float, typer.Option(min=1.0, help="simulated time, s")] = 600.0,
+    route: Annotated[
+        Optional[list[str]], typer.Option(help="own ship's waypoint LAT,LON (repeat, in order; default: from the origin north)")
+    ] = None,
+    speed: Annotated[float, typer.Option(min=0.1, help="own ship's speed, m/s")] = 5.0,
+    d_min: Annotated[
+        Optional[float], typer.Option("--d-min", min=0.0, help="safe distance between centres, m (default 20; mind long hulls)")
+    ] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="where to write the scenario (YAML)")] = None,
+    force: Annotated[bool, typer.Option("--force", help="replace --out if it exists")] = False,
+    kind: Annotated[Optional[str], typer.Option(help="the traffic model reading the recording (default ais_replay)")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="print the summary as JSON")] = False,
+) -> None:
+    """Summarise an AIS recording (vessels, time span, area, message counts, rejects), or cut a scenario from it."""
+    from . import api
+
+    if not to_scenario:
+        info = api.ais_summary(file, kind)
+        if as_json:
+            typer.echo(json.dumps(info, indent=2))
+            return
+        t, a = info["time"], info["area"]
+        typer.echo(f"{file}: {info['layout']}, {info['reports']} position reports of {len(info['vessels'])} vessel(s)")
+        typer.echo(f"  time {t['start']} to {t['end']} ({t['seconds']:g} s)")
+        typer.echo(f"  area lat {a['lat_min']:.5f} to {a['lat_max']:.5f}, lon {a['lon_min']:.5f} to {a['lon_max']:.5f}")
+        typer.echo("  messages " + ", ".join(f"type {k}: {v}" for k, v in sorted(info["messages"].items())))
+        typer.echo("  rejected " + (", ".join(f"{k}: {v}" for k, v in sorted(info["rejects"].items())) or "none"))
+        from tabulate import tabulate
+
+        rows = [[v.get(k) for k in ("mmsi", "name", "length", "reports", "first", "last")] for v in info["vessels"]]
+        typer.echo(tabulate(rows, headers=["mmsi", "name", "length [m]", "reports", "first", "last"], tablefmt="github"))
+        return
+    if origin is None or out is None:
+        raise UsvlabError("--to-scenario needs --origin LAT,LON and --out FILE")
+    waypoints = [_latlon(p, "--route") for p in route] if route else None
+    if waypoints is not None and len(waypoints) < 2:
+        raise UsvlabError("--route needs at least two waypoints (repeat --route LAT,LON)")
+    sc = api.ais_scenario(
+        file,
+        out,
+        origin=_latlon(origin, "--origin"),
+        start=start,
+        duration=duration,
+        route=waypoints,
+        speed=speed,
+        d_min=d_min,
+        kind=kind,
+        force=force,
+    )
+    typer.echo(f"wrote {out}: {sc.name!r}, {sc.duration:g} s, {len(sc.obstacles)} replayed vessel(s)")
+
+
 @app.command("metrics")
 @handle_errors
 def metrics_cmd(

@@ -28,7 +28,7 @@ import functools
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +37,8 @@ from pydantic import BaseModel, ConfigDict
 from .kinematics import body_to_ned
 
 if TYPE_CHECKING:  # pragma: no cover - the world's types import this module
+    from pathlib import Path
+
     from .environment import Chart, DisturbanceEstimate, DisturbanceKnowledge
 
 Array = NDArray[np.float64]
@@ -341,7 +343,24 @@ class TrafficModel(Component):
     #: Whether the model follows the obstacles' ``waypoints``; a scenario giving waypoints to a
     #: model that ignores them is refused at validation, naming the kinds that follow them.
     uses_waypoints: ClassVar[bool] = False
+    #: Whether a vessel may be absent at some instants (recorded traffic: before its first report,
+    #: after its last, in a long gap).  :meth:`observe` then returns the vessels present only, a
+    #: subsequence of the scenario's obstacles in their order; the trajectory holds NaN for the
+    #: others and the metrics skip them.  Without it every obstacle is observed at every instant.
+    may_be_absent: ClassVar[bool] = False
     context: TrafficContext
+
+    @classmethod
+    def prepare_scenario(cls, data: dict[str, Any], base_dir: Path, source: str) -> dict[str, Any]:
+        """The scenario ``data`` (a raw mapping, before validation) completed from files beside it, at load time.
+
+        A model whose vessels come from a file (a recording) reads it here, relative to ``base_dir``,
+        and writes what it found into the scenario: the obstacles and its own parameters.  The
+        scenario is then self-contained (its stored config reproduces the run without the file) and
+        its hash covers what was read.  Problems raise :class:`usvlab.ConfigError` naming ``source``
+        and the field.  By default the data is returned unchanged.
+        """
+        return data
 
     def bind(self, context: TrafficContext) -> None:
         """Called once before :meth:`reset` with the run's sampling period and vessel factory."""
@@ -371,6 +390,41 @@ class TrafficModel(Component):
         own_eta, own_nu
             The own ship's pose and body velocities at ``t``, shape ``(3,)`` each.
         """
+
+
+@runtime_checkable
+class RecordedTraffic(Protocol):
+    """A traffic model replaying a recording offers these tools (``usvlab ais``, ``usvlab check``), as class methods."""
+
+    @classmethod
+    def example_recording(cls, folder: Path) -> tuple[Path, tuple[float, float]]:
+        """Write a small recording into ``folder``; its path and an origin ``(lat, lon)`` near its vessels (the
+        conformance checks replay it, as a model with a required file cannot be built from defaults)."""
+        ...
+
+    @classmethod
+    def summarise(cls, path: Path) -> dict[str, Any]:
+        """A JSON-friendly account of the recording ``path``: vessels, time span, area, message counts, rejects."""
+        ...
+
+    @classmethod
+    def cut_scenario(
+        cls,
+        path: Path,
+        *,
+        origin: tuple[float, float],
+        start: str | None,
+        duration: float,
+        route: Sequence[tuple[float, float]] | None,
+        speed: float,
+        name: str,
+        file: str,
+    ) -> dict[str, Any]:
+        """A scenario (a mapping for :func:`usvlab.resolve_scenario`) replaying ``path`` from ``start`` (ISO 8601;
+        ``None``: its first report) for ``duration`` (s), projected about ``origin`` ``(lat, lon)``, the own ship
+        on ``route`` (``(lat, lon)`` waypoints; ``None``: from the origin northwards) at ``speed`` (m/s); ``file``
+        is how the scenario names the recording (relative to where it is written)."""
+        ...
 
 
 class TrafficFleet(Protocol):

@@ -23,6 +23,8 @@ FAMILY_DEFAULTS: dict[str, str] = {
     "executor": "local",
     "reward": "colreg",
 }
+#: The traffic model ``usvlab ais`` reads recordings with (a :class:`usvlab.contract.components.RecordedTraffic`).
+RECORDED_TRAFFIC = "ais_replay"
 #: The avoidance policy that passes the guidance through (the baseline run of the efficiency metrics).
 NO_AVOIDANCE = "none"
 

@@ -189,8 +189,9 @@ def encounter_geometry(scenario: Scenario, df: pd.DataFrame, name: str) -> Encou
     course = df[obstacle_column(name, "course")].to_numpy()
     v_b = course_velocity(df[obstacle_column(name, "speed")].to_numpy(), course)
     t_cpa, d_cpa = cpa(eta[:, :2], v_own, p_b, v_b)
-    risk = np.asarray(collision_risk(t_cpa, d_cpa, ev.t_max, ev.d_min))
-    k = int(np.argmax(risk)) if risk.any() else 0
+    risk = np.asarray(collision_risk(t_cpa, d_cpa, ev.t_max, ev.d_min))  # False while the vessel is absent (NaN)
+    present = ~np.isnan(p_b[:, 0])
+    k = int(np.argmax(risk)) if risk.any() else int(np.argmax(present))  # never at risk: classified when first seen
     code = int(classify(eta[k, :2], float(eta[k, 2]), v_own[k], p_b[k : k + 1], course[k : k + 1], v_b[k : k + 1])[0])
     return EncounterGeometry(
         df["t"].to_numpy(),
@@ -212,6 +213,8 @@ def encounters(scenario: Scenario, df: pd.DataFrame) -> dict[str, dict[str, Any]
     """Encounter type and own role per obstacle at its first collision risk (see the module docstring)."""
     out: dict[str, dict[str, Any]] = {}
     for o in scenario.obstacles:
+        if df[obstacle_column(o.name, "distance")].isna().all():
+            continue  # a recorded vessel never present during the run
         g = encounter_geometry(scenario, df, o.name)
         out[o.name] = {"type": g.kind, "role": g.role, "at": float(g.t[g.k0])}
     return out
@@ -228,12 +231,14 @@ def compute_metrics(scenario: Scenario, df: pd.DataFrame, wall_time: float, comp
     min_d, t_min = math.inf, None
     for o in scenario.obstacles:
         dist = df[obstacle_column(o.name, "distance")].to_numpy()
-        i = int(np.argmin(dist))
+        if np.isnan(dist).all():
+            continue  # a recorded vessel never present during the run (NaN while absent)
+        i = int(np.nanargmin(dist))
         by_obstacle[o.name] = float(dist[i])
         if dist[i] < min_d:
             min_d, t_min = float(dist[i]), float(t[i])
         collided |= bool(np.any(dist < 0.5 * (scenario.own_ship.length + o.length)))
-    has_obs = bool(scenario.obstacles)
+    has_obs = bool(by_obstacle)
 
     goal = df["goal_reached"].to_numpy()
     reached = bool(goal.any())

@@ -39,7 +39,7 @@ from pydantic import (
     model_validator,
 )
 
-from ..contract.components import VesselState
+from ..contract.components import TrafficModel, VesselState
 from ..contract.errors import ConfigError, UnknownComponentError
 from ..contract.families import FAMILIES, SENSING_FAMILIES, WORLD, WORLD_FIELDS
 from ..contract.names import safe_name
@@ -919,7 +919,9 @@ def resolve_scenario(
     """
     if registry is None:
         registry = default_registry()
-    data = expand_geojson(data, Path.cwd() if base_dir is None else Path(base_dir), source)
+    folder = Path.cwd() if base_dir is None else Path(base_dir)
+    data = expand_geojson(data, folder, source)
+    data = prepare_traffic(data, folder, source, registry)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -957,6 +959,36 @@ def resolve_scenario(
     if problems:
         raise ConfigError(source, problems)
     return scenario
+
+
+def prepare_traffic(data: dict[str, Any], base_dir: Path, source: str, registry: Registry) -> dict[str, Any]:
+    """``data`` completed by its traffic model's :meth:`~usvlab.TrafficModel.prepare_scenario` (files beside the scenario,
+    such as a recording, read relative to ``base_dir``); unchanged for a kind that reads none or that is unknown (the
+    validation reports it)."""
+    if not isinstance(data, dict):
+        return data
+    components = data.get("components")
+    spec = components.get("traffic") if isinstance(components, dict) else None
+    kind = spec.get("kind") if isinstance(spec, dict) else None
+    if kind is None:
+        kind = FAMILIES["traffic"].default
+    if not isinstance(kind, str):
+        return data
+    try:
+        cls = registry.get("traffic", kind)
+    except UnknownComponentError:
+        return data
+    if not issubclass(cls, TrafficModel):
+        return data
+    below = cls.__mro__[: cls.__mro__.index(TrafficModel)]
+    if not any("prepare_scenario" in vars(c) for c in below):  # the default: nothing to read
+        return data
+    prepared = cls.prepare_scenario(data, base_dir, source)
+    if not isinstance(prepared, dict):
+        raise ConfigError(
+            source, [("components.traffic.kind", f"{kind!r} did not prepare the scenario (got {type(prepared).__name__})")]
+        )
+    return prepared
 
 
 def expand_geojson(data: dict[str, Any], base_dir: Path, source: str = "<dict>") -> dict[str, Any]:

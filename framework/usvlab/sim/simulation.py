@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -74,6 +75,7 @@ class Recorder:
 
     def __init__(self, obstacle_names: tuple[str, ...], environment: Environment | None = None, land: bool = False) -> None:
         self.names = obstacle_names
+        self._slot = {name: j for j, name in enumerate(obstacle_names)}
         env = environment if environment is not None and not environment.calm else None
         #: per disturbance with loads, its label: columns ``tau_<label>_u``, ``_v``, ``_r``
         self.load_labels: tuple[str, ...] = () if env is None else tuple(env.labels[i] for i in env.with_loads)
@@ -117,8 +119,16 @@ class Recorder:
         self.modes.append(decision.mode)
         self.targets.append(decision.target or "")
         if self.names:
-            self.positions.append(obstacles.position.tolist())
-            self.velocities.append(obstacles.velocity.tolist())
+            if len(obstacles.names) == len(self.names):
+                self.positions.append(obstacles.position.tolist())
+                self.velocities.append(obstacles.velocity.tolist())
+            else:  # some vessels absent (recorded traffic): NaN in their slots
+                pos, vel = [[math.nan, math.nan] for _ in self.names], [[math.nan, math.nan] for _ in self.names]
+                slot = self._slot
+                for name, p, v in zip(obstacles.names, obstacles.position.tolist(), obstacles.velocity.tolist()):
+                    pos[slot[name]], vel[slot[name]] = p, v
+                self.positions.append(pos)
+                self.velocities.append(vel)
         if self.environment is not None:
             row = vessel.current.tolist()
             parts = vessel.load_parts
@@ -360,8 +370,16 @@ def sensing_of(scenario: Scenario, registry: Registry, seed: int) -> Sensing | N
     return Sensing(sensor, tracker, tuple(o.name for o in scenario.obstacles), seed, scenario.dt)
 
 
-def observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
-    """The traffic at ``t`` (s), checked: an :class:`usvlab.Obstacles` of ``n_obstacles`` finite states.
+def _in_order(present: Sequence[str], names: Sequence[str]) -> bool:
+    """``present`` is a subsequence of ``names`` (the same names, some left out, in their order)."""
+    it = iter(names)
+    return all(any(name == other for other in it) for name in present)
+
+
+def observe(traffic: TrafficModel, t: float, n_obstacles: int, names: Sequence[str] | None = None) -> Obstacles:
+    """The traffic at ``t`` (s), checked: an :class:`usvlab.Obstacles` of ``n_obstacles`` finite states; for a model whose
+    vessels may be absent (:attr:`usvlab.TrafficModel.may_be_absent`) those present, in the order of ``names`` (the
+    scenario's obstacles).
 
     Raises
     ------
@@ -373,6 +391,15 @@ def observe(traffic: TrafficModel, t: float, n_obstacles: int) -> Obstacles:
         raise SimulationError(
             f"observe() returned {type(obstacles).__name__}, expected usvlab.Obstacles", time=t, component="traffic"
         )
+    if type(traffic).may_be_absent and len(obstacles.names) != n_obstacles:
+        if names is not None and not _in_order(obstacles.names, names):
+            raise SimulationError(
+                f"observe() gave the vessels {list(obstacles.names)}, not some of the scenario's obstacles {list(names)} "
+                "in their order",
+                time=t,
+                component="traffic",
+            )
+        n_obstacles = len(obstacles.names)
     try:
         shapes = obstacles.position.shape, obstacles.velocity.shape
     except AttributeError:
@@ -429,7 +456,7 @@ class _Episode:
         self.reacts = type(self.traffic).advance is not TrafficModel.advance
         self.vessel = own_vessel(scenario, registry, rng, self.environment, self.chart)
         self.rec = Recorder(tuple(o.name for o in scenario.obstacles), self.environment, self.edges is not None)
-        self.obstacles = observe(self.traffic, 0.0, len(self.rec.names))
+        self.obstacles = observe(self.traffic, 0.0, len(self.rec.names), self.rec.names)
         self.sensing = sensing_of(scenario, registry, seed)
         self.tracks: Obstacles | None = None  # what the policy saw at the last step (with a sensing layer)
         self.error: SimulationError | None = None
@@ -564,7 +591,7 @@ class Simulation:
                     call("disturbance", t, ep.environment.advance, t, self._dt)
                 self._k = k = k + 1
                 self._t = t = round(k * self._dt, 9)
-                ep.obstacles = observe(ep.traffic, t, self._n_obstacles)
+                ep.obstacles = observe(ep.traffic, t, self._n_obstacles, ep.rec.names)
         except SimulationError as exc:
             ep.error, self._wall, self._done = exc, time.perf_counter() - self._wall0, True
             raise

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import tempfile
 from collections.abc import Callable, Mapping
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,7 @@ from ..contract.components import (
     GuidanceLaw,
     Obstacles,
     PlantModel,
+    RecordedTraffic,
     TrafficContext,
     TrafficModel,
 )
@@ -115,6 +118,48 @@ def check_traffic(obj: Component, rng: np.random.Generator, registry: Registry) 
     later = obj.observe(0.1)
     if not (np.all(np.isfinite(later.position)) and np.all(np.isfinite(later.velocity))):
         problems.append("observe(0.1) after advance() is not finite")
+    return problems
+
+
+def check_recorded_traffic(registry: Registry, kind: str, cls: type[RecordedTraffic]) -> Problems:
+    """A traffic model replaying a recording (it needs a file, so it is checked on its own example recording): the
+    recording summarised, a scenario cut from it loaded, the vessels observed at every step some of the scenario's
+    obstacles in their order with finite states, and two runs alike."""
+    # long: one example recording through the model's three tools and two closed-loop runs
+    problems: Problems = []
+    with tempfile.TemporaryDirectory(prefix="usvlab-check-") as tmp:
+        folder = Path(tmp)
+        try:
+            path, origin = cls.example_recording(folder)
+            info = cls.summarise(path)
+            if not isinstance(info, dict) or not info.get("vessels"):
+                problems.append("summarise() of the example recording names no vessel")
+            data = cls.cut_scenario(
+                path, origin=origin, start=None, duration=30.0, route=None, speed=5.0, name="check", file=path.name
+            )
+            sc = resolve_scenario(data, source=f"conformance scenario of traffic {kind!r}", registry=registry, base_dir=folder)
+        except Exception as exc:
+            return problems + [f"the example recording could not be replayed: {type(exc).__name__}: {exc}"]
+        names = tuple(o.name for o in sc.obstacles)
+        try:
+            model = registry.build(TrafficModel, kind, sc.components.traffic.params)
+            model.bind(TrafficContext(sc.dt, sc.own_ship.length, vessel_factory(registry, RunSettings())))
+            model.reset(sc.obstacle_states(), np.random.default_rng(0))
+            for k in range(0, 300, 10):
+                o = model.observe(k * sc.dt)
+                order = iter(names)
+                if not all(any(n == m for m in order) for n in o.names):
+                    problems.append(f"observe({k * sc.dt:g}) gave {list(o.names)}, not some of {list(names)} in order")
+                    break
+                if o.position.shape != (len(o.names), 2) or not np.isfinite(o.position).all():
+                    problems.append(f"observe({k * sc.dt:g}) shapes or values are not finite ({len(o.names)}, 2)")
+                    break
+            a = simulate(sc, registry).trajectory
+            b = simulate(sc, registry).trajectory
+        except Exception as exc:
+            return problems + [f"replaying the example recording failed: {type(exc).__name__}: {exc}"]
+    if not a.drop(columns="mode").equals(b.drop(columns="mode")):
+        problems.append("two replays of the same scenario differ (not deterministic)")
     return problems
 
 
@@ -236,6 +281,8 @@ def check_component(registry: Registry, family: str, kind: str) -> Problems:
     for fname, f in info.cls.Params.model_fields.items():
         if not f.description:
             problems.append(f"parameter {fname!r} has no description (units and meaning)")
+    if family == "traffic" and isinstance(info.cls, RecordedTraffic):
+        return problems + check_recorded_traffic(registry, kind, info.cls)
     try:
         obj = info.cls()
     except Exception as exc:
