@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= runs/paper
 
-.PHONY: setup demo test test-fast lint docs docs-reference bench bench-large figures clean mutation world-study
+.PHONY: setup demo test test-fast lint docs docs-reference bench bench-large figures clean mutation world-study sensing-study
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -77,6 +77,24 @@ world-study: setup
 	done
 	$(BIN)/python scenarios/disturbance/tables.py $(WORLD) > $(WORLD)/tables.md
 	@echo "tables: $(WORLD)/tables.md"
+
+# The sensing study of docs/sensing.md (about 15 minutes on two cores): the canonical suite and 200 generated COLREG
+# encounters (1-3 targets) with pvo, vo and sbg_srf, seeing the truth, radar + a Kalman tracker, and AIS at its
+# reporting intervals with 5 % of the reports lost; then its tables (scenarios/sensing/tables.py).
+SENSING ?= out/sensing
+SENSING_SET = --set components.guidance.params.switch_on_passing=true --set engine.stop_at_goal=true
+sensing-study: setup
+	$(BIN)/usvlab generate colreg --count 200 --seed 1 --set 'targets=[1, 3]' --out $(SENSING)/suites/colreg200 --overwrite
+	for suite in canonical colreg200; do \
+	  src=$(SENSING)/suites/$$suite; [ $$suite = canonical ] && src=scenarios/canonical; \
+	  $(BIN)/usvlab batch $$src --out $(SENSING)/$$suite-truth --overwrite $(SENSING_SET) && \
+	  $(BIN)/usvlab batch $$src --out $(SENSING)/$$suite-radar --overwrite $(SENSING_SET) \
+	    --set components.sensor.kind=radar --set components.tracker.kind=kalman && \
+	  $(BIN)/usvlab batch $$src --out $(SENSING)/$$suite-ais --overwrite $(SENSING_SET) \
+	    --set components.sensor.kind=ais || exit 1; \
+	done
+	$(BIN)/python scenarios/sensing/tables.py $(SENSING) > $(SENSING)/tables.md
+	@echo "tables: $(SENSING)/tables.md"
 
 # Refresh the documentation's figures from a fresh run of the paper's experiments.
 figures: demo

@@ -31,7 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 FOLDER = ROOT / "scenarios" / "ais"
 SCENARIO = FOLDER / "harbour_replay.yaml"
 RECORDING = FOLDER / "synthetic_harbour.nmea"
-START = datetime(2026, 6, 1, 12, 4, 18, tzinfo=UTC).timestamp()
+START_DATETIME = datetime(2026, 6, 1, 12, 4, 18, tzinfo=UTC)
+START = START_DATETIME.timestamp()
 ORIGIN = (63.44, 10.38)
 
 
@@ -199,3 +200,37 @@ def test_replayed_traffic_on_a_simulation_observes_the_present_vessels_only():
     sim.reset()
     assert "USVLAB_EXPRESS" not in sim.obstacles.names  # first reported 164 s in
     assert list(sim.obstacles.names) == [o.name for o in sc.obstacles if o.name in sim.obstacles.names]
+
+
+def test_a_replay_changed_after_loading_is_cut_again_for_its_new_window(replay, tmp_path):
+    sc, _ = replay
+    longer = sc.with_changes({"duration": 700.0})  # the 400 s cut does not cover it: read the recording again
+    vessels = {v["name"]: v["reports"] for v in longer.components.traffic.params["tracks"]["vessels"]}
+    assert vessels["USVLAB_TRADER"][-1][0] > 690.0 and longer.components.traffic.params["tracks"]["window"]["duration"] == 700
+    assert usvlab.run(longer).trajectory["obs.USVLAB_TRADER.x"].iloc[-1] == pytest.approx(
+        usvlab.run(longer).trajectory["obs.USVLAB_TRADER.x"].iloc[-1]
+    )
+    # without the recording a changed window is refused, naming the field, rather than replayed from the old cut
+    data = sc.model_dump(mode="json")
+    data["components"]["traffic"]["params"]["tracks"]["path"] = str(tmp_path / "gone.nmea")
+    data["duration"] = 700.0
+    with pytest.raises(usvlab.ConfigError) as err:
+        resolve_scenario(data, source="moved.yaml", base_dir=tmp_path)
+    assert err.value.problems[0][0] == "components.traffic.params.tracks" and "needed to cut it again" in err.value.problems[0][1]
+
+
+def test_malformed_replay_fields_are_reported_by_the_schema_not_a_traceback():
+    for change in ({"duration": "abc"}, {"origin": {"lat": "north", "lon": 10.0}}, {"origin": {"lat": 95.0, "lon": 10.0}}):
+        with pytest.raises(usvlab.ConfigError) as err:
+            resolve_scenario(_data(**change), source="bad.yaml", base_dir=FOLDER)
+        assert err.value.source == "bad.yaml" and err.value.problems
+    data = _data()
+    data["components"]["traffic"]["params"] = {**data["components"]["traffic"]["params"], "start": START_DATETIME}
+    assert resolve_scenario(data, base_dir=FOLDER).components.traffic.params["start"] == "2026-06-01T12:04:18Z"
+
+
+def test_the_learning_environments_refuse_replayed_traffic():
+    from usvlab.app.gym import EncounterEnv
+
+    with pytest.raises(usvlab.UsvlabError, match="appear and disappear"):
+        EncounterEnv(SCENARIO)

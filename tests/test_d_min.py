@@ -31,7 +31,7 @@ def test_bundled_scenarios_state_d_min_once():
         data = read_config_file(path)
         if "own_ship" not in data:  # not a scenario (a Monte-Carlo spec takes its base scenario's, a variants file)
             continue
-        if path.parent.name != "vessels":  # the published vessels' scenarios state a d_min of their scale
+        if path.parent.name not in ("vessels", "ais"):  # published vessels and recorded traffic: a d_min of their scale
             assert data.get("d_min") == 20.0, path
         else:
             assert isinstance(data.get("d_min"), float), path

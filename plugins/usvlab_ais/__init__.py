@@ -47,6 +47,24 @@ def _posix(text: str, field: str, source: str) -> float:
     return when.timestamp()
 
 
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _window(params: Any, origin: tuple[float, float], duration: float | None) -> dict[str, Any]:
+    """What a cut of the recording depends on: a scenario whose ``tracks`` were cut for another window is cut again."""
+    return {
+        "file": params.file,
+        "start": params.start,
+        "duration": None if duration is None else float(duration),
+        "origin": [float(origin[0]), float(origin[1])],
+        "mmsi": params.mmsi,
+        "max_gap": params.max_gap,
+        "max_speed": params.max_speed,
+        "default_length": params.default_length,
+    }
+
+
 def _iso(t: float) -> str:
     return datetime.fromtimestamp(float(t), tz=UTC).isoformat().replace("+00:00", "Z")
 
@@ -95,6 +113,13 @@ class AISReplay(TrafficModel):
             "rejects",
         )
 
+        @field_validator("start", mode="before")
+        @classmethod
+        def _start(cls, v: Any) -> Any:
+            if isinstance(v, datetime):  # YAML reads an unquoted time as one; naive means UTC
+                return _iso((v if v.tzinfo is not None else v.replace(tzinfo=UTC)).timestamp())
+            return v
+
         @field_validator("mmsi")
         @classmethod
         def _mmsi(cls, v: list[int] | None) -> list[int] | None:
@@ -114,20 +139,47 @@ class AISReplay(TrafficModel):
         from .tracks import TrackSet, clean
 
         spec = data["components"]["traffic"]
+        if not isinstance(spec.get("params") or {}, dict):
+            return data  # the schema reports it
         raw = dict(spec.get("params") or {})
-        if raw.get("tracks") is not None:
-            return data
         try:
             params = cls.Params.model_validate(raw)
         except Exception:
             return data  # the schema reports what is wrong with the parameters
-        if data.get("obstacles"):
-            raise ConfigError(source, [("obstacles", "ais_replay makes the obstacles from the recording: leave them out")])
-        origin = data.get("origin")
+        origin, duration, dt = data.get("origin"), data.get("duration"), data.get("dt", 0.1)
         if not isinstance(origin, dict) or not {"lat", "lon"} <= set(origin):
             raise ConfigError(source, [("origin", "replayed AIS positions are projected about the origin: {lat: ..., lon: ...}")])
+        if not all(_number(v) for v in (origin["lat"], origin["lon"], dt)) or not (
+            -90.0 <= origin["lat"] <= 90.0 and -180.0 <= origin["lon"] <= 180.0 and dt > 0.0
+        ):
+            return data  # the schema reports the origin or dt
+        if duration is not None and not (_number(duration) and duration > 0.0):
+            return data  # the schema reports the duration
         where = (float(origin["lat"]), float(origin["lon"]))
-        path = (base_dir / params.file).resolve()
+        filled = params.tracks
+        if filled is not None:
+            window = _window(params, where, duration)
+            if filled.get("window") == window:
+                return data  # cut for this very window: a stored config, or a scenario loaded again
+            # changed since it was cut (another duration, start, vessels): cut again from the recording it came from
+            path = Path(str(filled.get("path", base_dir / params.file)))
+            if not path.is_file():
+                raise ConfigError(
+                    source,
+                    [
+                        (
+                            f"{FIELD}.tracks",
+                            f"cut for {filled.get('window')}, the scenario now asks for {window}: the recording {path} is "
+                            "needed to cut it again (or restore the fields)",
+                        )
+                    ],
+                )
+            raw = {k: v for k, v in raw.items() if k != "tracks"}
+            data = {**data, "obstacles": []}
+        else:
+            path = (base_dir / params.file).resolve()
+        if data.get("obstacles"):
+            raise ConfigError(source, [("obstacles", "ais_replay makes the obstacles from the recording: leave them out")])
         try:
             recording = read_recording(path, field=f"{FIELD}.file")
         except ConfigError as exc:
@@ -140,12 +192,19 @@ class AISReplay(TrafficModel):
         reports, outliers = clean(reports, params.max_speed)
         first, last = float(reports["time"].min()), float(reports["time"].max())
         t0 = first if params.start is None else _posix(params.start, f"{FIELD}.start", source)
-        if not first <= t0 <= last:
+        t0 = round(t0, 3)  # to the millisecond: the times stored and compared are those
+        if not first - 1e-3 <= t0 <= last:
             raise ConfigError(
                 source,
                 [(f"{FIELD}.start", f"{params.start} is outside the recording {path.name} ({_iso(first)} to {_iso(last)})")],
             )
-        duration = float(data.get("duration", last - t0))
+        if duration is None:  # to the last report, a whole number of samples
+            duration = round(math.floor((last - t0) / float(dt) + 1e-9) * float(dt), 6)
+            if duration <= 0.0:
+                raise ConfigError(
+                    source, [(f"{FIELD}.start", f"{_iso(t0)} leaves nothing of the recording {path.name} to replay")]
+                )
+        duration = float(duration)
         infos = recording.vessels
         tracks = TrackSet.from_reports(
             reports,
@@ -183,17 +242,19 @@ class AISReplay(TrafficModel):
                     "length": length,
                 }
             )
-        filled = {
+        raw = {**raw, "start": _iso(t0)}
+        filled_params = {
             **raw,
-            "start": _iso(t0),
             "tracks": {
                 "source": path.name,
+                "path": str(path),
+                "window": _window(cls.Params.model_validate(raw), where, duration),
                 "outliers": int(outliers),
                 "rejects": dict(recording.rejects),
                 "vessels": vessels,
             },
         }
-        components = {**data["components"], "traffic": {**spec, "params": filled}}
+        components = {**data["components"], "traffic": {**spec, "params": filled_params}}
         return {**data, "duration": duration, "obstacles": obstacles, "components": components}
 
     # -- the tools of usvlab ais ------------------------------------------------------------
@@ -203,6 +264,7 @@ class AISReplay(TrafficModel):
         from .synthetic import ORIGIN, write_synthetic
 
         return write_synthetic(Path(folder) / "synthetic_harbour.nmea"), ORIGIN
+
     @classmethod
     def summarise(cls, path: Path) -> dict[str, Any]:
         """What the recording holds (:func:`usvlab_ais.recording.summary`), with the outliers :func:`clean` drops."""

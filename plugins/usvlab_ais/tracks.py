@@ -46,6 +46,8 @@ from usvlab.contract.geo import to_ned
 __all__ = ["EARTH_RADIUS", "TrackSet", "clean"]
 
 EARTH_RADIUS = 6_371_008.8
+GAP_TOLERANCE = 1e-6
+"""Slack (s) on ``max_gap``: a gap of exactly ``max_gap`` keeps the vessel present, whatever the rounding of stored times."""
 """The Earth's mean radius (m), for the distances of :func:`clean`."""
 
 
@@ -240,7 +242,7 @@ class TrackSet:
         t_i = self.times[kk]
         at_report = found & (t_i == t)
         h = self.times[nxt] - t_i
-        between = found & (kk < last) & (h <= self.max_gap) & ~at_report
+        between = found & (kk < last) & (h <= self.max_gap + GAP_TOLERANCE) & ~at_report
         present = at_report | between
 
         pos[at_report] = self.positions[kk[at_report]]

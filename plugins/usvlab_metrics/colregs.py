@@ -285,5 +285,6 @@ class ColregCompliance(Metric):
         rel = p_a - p_b
         c, s = np.cos(chi_b), np.sin(chi_b)
         along, across = rel[:, 0] * c + rel[:, 1] * s, -rel[:, 0] * s + rel[:, 1] * c
-        flips = np.nonzero(np.signbit(across[1:]) != np.signbit(across[:-1]))[0]
+        seen = np.isfinite(across[1:]) & np.isfinite(across[:-1])  # a recorded vessel's absence is no crossing
+        flips = np.nonzero((np.signbit(across[1:]) != np.signbit(across[:-1])) & seen)[0]
         return bool(any(along[i] > 0.0 and dist[i] <= self.params.crossing_range for i in flips))

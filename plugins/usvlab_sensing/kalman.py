@@ -41,11 +41,11 @@ def transition(dt: float) -> Array:
 
 def process_noise(dt: float, q: float) -> Array:
     """The process noise over ``dt`` (s) of a continuous white-noise acceleration of intensity ``q`` (m^2/s^3), ``(4, 4)``."""
-    a, b, c = dt**3 / 3.0, dt**2 / 2.0, dt
-    block = q * np.array([[a, b], [b, c]])
+    a, b, c = q * (dt**3 / 3.0), q * (dt**2 / 2.0), q * dt
     Q = np.zeros((4, 4))
-    Q[np.ix_([0, 2], [0, 2])] = block
-    Q[np.ix_([1, 3], [1, 3])] = block
+    Q[0, 0] = Q[1, 1] = a  # the block q [[dt^3/3, dt^2/2], [dt^2/2, dt]] on (north, v_north) and (east, v_east)
+    Q[0, 2] = Q[2, 0] = Q[1, 3] = Q[3, 1] = b
+    Q[2, 2] = Q[3, 3] = c
     return Q
 
 

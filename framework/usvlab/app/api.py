@@ -176,8 +176,11 @@ def ais_scenario(
     if exists and not force:
         raise UsvlabError(f"{final} exists: pass --force to replace it, or choose another --out")
     recording = Path(path).resolve()
-    folder = final.parent.resolve()
-    file = os.path.relpath(recording, folder)
+    folder = Path(os.path.abspath(output)).parent  # where the scenario is loaded from (through a link, the link's)
+    try:
+        file = os.path.relpath(recording, folder)
+    except ValueError:  # another drive: no relative path
+        file = str(recording)
     data = recorded_traffic(kind, registry).cut_scenario(
         recording,
         origin=origin,
@@ -191,6 +194,7 @@ def ais_scenario(
     if d_min is not None:
         data["d_min"] = float(d_min)
     sc = resolve_scenario(data, source=str(output), registry=registry, base_dir=folder)
+    final.parent.mkdir(parents=True, exist_ok=True)
     header = f"# written by usvlab ais {recording.name} --to-scenario: the recording is read again when this file is loaded\n"
     atomic_write_text(final, header + yaml.safe_dump(data, sort_keys=False))
     return sc

@@ -157,6 +157,12 @@ class _Source:
             raise UsvlabError(f"scenario must be a file, template, suite folder or generator spec, not {scenario!r}")
 
     def _policy(self, scenario: Scenario) -> Scenario:
+        traffic = scenario.component("traffic").kind
+        if getattr(self.registry.get("traffic", traffic), "may_be_absent", False):
+            raise UsvlabError(
+                f"scenario {scenario.name!r}: traffic {traffic!r} has vessels that appear and disappear (recorded traffic); "
+                "the learning environments observe a fixed set of vessels and do not take it"
+            )
         if self.avoidance is None or scenario.component("avoidance").kind == self.avoidance:
             return scenario
         return scenario.with_component("avoidance", self.avoidance, registry=self.registry)

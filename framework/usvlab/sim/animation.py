@@ -239,8 +239,10 @@ def title_layer(ax: Axes, scene: Scene) -> Update | None:
 
     def update(k: int) -> Sequence[Artist]:
         text = f"{head}  t = {scene.t[k]:6.1f} s  mode: {scene.mode[k]}"
-        if scene.obstacles:
-            d, name = min((math.hypot(o.north[k] - own.north[k], o.east[k] - own.east[k]), o.name) for o in scene.obstacles)
+        near = [(math.hypot(o.north[k] - own.north[k], o.east[k] - own.east[k]), o.name) for o in scene.obstacles]
+        near = [(d, name) for d, name in near if math.isfinite(d)]  # a recorded vessel absent at this frame is not there
+        if near:
+            d, name = min(near)
             text += f"\nclosest: {name} at {d:6.1f} m (d_min {scene.d_min:g} m)"
         title.set_text(text)
         return [title]

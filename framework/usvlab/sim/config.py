@@ -40,7 +40,7 @@ from pydantic import (
 )
 
 from ..contract.components import TrafficModel, VesselState
-from ..contract.errors import ConfigError, UnknownComponentError
+from ..contract.errors import ConfigError, UnknownComponentError, UsvlabError
 from ..contract.families import FAMILIES, SENSING_FAMILIES, WORLD, WORLD_FIELDS
 from ..contract.names import safe_name
 from ..contract.storage import atomic_write_text
@@ -983,7 +983,14 @@ def prepare_traffic(data: dict[str, Any], base_dir: Path, source: str, registry:
     below = cls.__mro__[: cls.__mro__.index(TrafficModel)]
     if not any("prepare_scenario" in vars(c) for c in below):  # the default: nothing to read
         return data
-    prepared = cls.prepare_scenario(data, base_dir, source)
+    try:
+        prepared = cls.prepare_scenario(data, base_dir, source)
+    except UsvlabError:
+        raise
+    except Exception as exc:  # a plugin's reader failing on input it did not foresee: still an error naming the field
+        raise ConfigError(
+            source, [("components.traffic", f"{kind!r} could not prepare the scenario: {type(exc).__name__}: {exc}")]
+        ) from None
     if not isinstance(prepared, dict):
         raise ConfigError(
             source, [("components.traffic.kind", f"{kind!r} did not prepare the scenario (got {type(prepared).__name__})")]
@@ -1068,7 +1075,12 @@ def _land_problems(scenario: Scenario, registry: Registry) -> list[tuple[str, st
     for j, w in enumerate(own.waypoints):
         points[f"own_ship.waypoints.{j}"] = w
         radii[f"own_ship.waypoints.{j}"] = 0.0
-    for j, o in enumerate(scenario.obstacles):
+    try:
+        traffic: Any = registry.get("traffic", scenario.components.traffic.kind)
+    except UnknownComponentError:
+        traffic = None  # reported with the components
+    recorded = getattr(traffic, "may_be_absent", False)  # a recorded vessel was where it was: not the user's to move
+    for j, o in enumerate(scenario.obstacles if not recorded else ()):
         points[f"obstacles.{j}.position"] = o.position
         radii[f"obstacles.{j}.position"] = 0.5 * o.length
     return world_problems(chart, points, radii)

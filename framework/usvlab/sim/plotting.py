@@ -19,6 +19,7 @@ from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
+from ..contract.sensing import track_column
 from ..contract.storage import atomic_path
 from ..contract.trajectory import obstacle_column
 from .config import Scenario
@@ -79,7 +80,7 @@ def _same_traffic(runs: Sequence[Run], scenario: Scenario) -> bool:
     cols = [obstacle_column(o.name, f) for o in scenario.obstacles for f in ("x", "y")]
     n = min(len(df) for _, df in runs)
     ref = runs[0][1][cols].to_numpy()[:n]
-    return all(np.allclose(df[cols].to_numpy()[:n], ref) for _, df in runs[1:])
+    return all(np.allclose(df[cols].to_numpy()[:n], ref, equal_nan=True) for _, df in runs[1:])  # NaN: a vessel absent
 
 
 def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snapshot_times: Sequence[float] | None = None) -> Path:
@@ -110,6 +111,18 @@ def plot_trajectories(runs: Sequence[Run], scenario: Scenario, path: Path, snaps
                 ls=OBSTACLE_STYLES[(j + 1) % 4] if not shared else OBSTACLE_STYLES[j % 4],
                 lw=1,
                 label=f"{o.name} track{suffix}",
+            )
+    for i, (label, df) in enumerate(runs):  # what a sensing layer let each policy see: its tracks, thin and dotted
+        ids = [c[len("track.") : -len(".x")] for c in df.columns if c.startswith("track.") and c.endswith(".x")]
+        for k, tid in enumerate(ids):
+            ax.plot(
+                df[track_column(tid, "y")],
+                df[track_column(tid, "x")],
+                color=COLORS[i % len(COLORS)],
+                lw=0.7,
+                ls=":",
+                alpha=0.8,
+                label=f"tracks seen by {label}" if k == 0 else None,
             )
     for i, (label, df) in enumerate(runs):
         color = COLORS[i % len(COLORS)]

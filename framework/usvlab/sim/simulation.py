@@ -391,8 +391,8 @@ def observe(traffic: TrafficModel, t: float, n_obstacles: int, names: Sequence[s
         raise SimulationError(
             f"observe() returned {type(obstacles).__name__}, expected usvlab.Obstacles", time=t, component="traffic"
         )
-    if type(traffic).may_be_absent and len(obstacles.names) != n_obstacles:
-        if names is not None and not _in_order(obstacles.names, names):
+    if type(traffic).may_be_absent:
+        if names is not None and not (tuple(obstacles.names) == tuple(names) or _in_order(obstacles.names, names)):
             raise SimulationError(
                 f"observe() gave the vessels {list(obstacles.names)}, not some of the scenario's obstacles {list(names)} "
                 "in their order",

@@ -40,7 +40,7 @@ from ..contract.integrators import INTEGRATORS
 from ..contract.learning import Reward, RewardEpisode, RewardStep
 from ..contract.rollout import ReferenceRollout
 from ..contract.sensing import Measurements, Sensor, Tracker
-from ..sim.config import resolve_scenario
+from ..sim.config import config_hash, resolve_scenario
 from ..sim.engine import simulate
 from ..sim.registry import Registry
 from ..sim.vessel import RunSettings, bound_policy, vessel_factory
@@ -141,6 +141,13 @@ def check_recorded_traffic(registry: Registry, kind: str, cls: type[RecordedTraf
         except Exception as exc:
             return problems + [f"the example recording could not be replayed: {type(exc).__name__}: {exc}"]
         names = tuple(o.name for o in sc.obstacles)
+        with tempfile.TemporaryDirectory(prefix="usvlab-check-") as elsewhere:  # the loaded scenario is self-contained
+            try:
+                again = resolve_scenario(sc.model_dump(mode="json"), registry=registry, base_dir=Path(elsewhere))
+                if config_hash(again) != config_hash(sc):
+                    problems.append("the loaded scenario loads again as another scenario (not self-contained)")
+            except Exception as exc:
+                problems.append(f"the loaded scenario does not load again without the recording: {type(exc).__name__}: {exc}")
         try:
             model = registry.build(TrafficModel, kind, sc.components.traffic.params)
             model.bind(TrafficContext(sc.dt, sc.own_ship.length, vessel_factory(registry, RunSettings())))
@@ -151,7 +158,8 @@ def check_recorded_traffic(registry: Registry, kind: str, cls: type[RecordedTraf
                 if not all(any(n == m for m in order) for n in o.names):
                     problems.append(f"observe({k * sc.dt:g}) gave {list(o.names)}, not some of {list(names)} in order")
                     break
-                if o.position.shape != (len(o.names), 2) or not np.isfinite(o.position).all():
+                finite = np.isfinite(o.position).all() and np.isfinite(o.velocity).all() and np.isfinite(o.length).all()
+                if o.position.shape != (len(o.names), 2) or o.velocity.shape != (len(o.names), 2) or not finite:
                     problems.append(f"observe({k * sc.dt:g}) shapes or values are not finite ({len(o.names)}, 2)")
                     break
             a = simulate(sc, registry).trajectory

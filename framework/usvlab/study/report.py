@@ -269,8 +269,10 @@ def worst_runs_figure(results: pd.DataFrame, root: Path, n: int) -> tuple[Any, l
         ax.plot(df["y"], df["x"], color="C0", lw=1.5, label="own ship")
         for name in sorted({c.split(".")[1] for c in df.columns if c.startswith("obs.")}):
             ax.plot(df[obstacle_column(name, "y")], df[obstacle_column(name, "x")], color="C3", lw=1, ls="--")
-        k = int(np.argmin(df[[c for c in df.columns if c.endswith(".distance")]].min(axis=1).to_numpy()))
-        ax.plot(df["y"].iloc[k], df["x"].iloc[k], "ko", ms=4)
+        nearest = df[[c for c in df.columns if c.endswith(".distance")]].min(axis=1).to_numpy()  # NaN: none present
+        if np.isfinite(nearest).any():
+            k = int(np.nanargmin(nearest))
+            ax.plot(df["y"].iloc[k], df["x"].iloc[k], "ko", ms=4)
         ax.set_title(f"{r.scenario} [{r.avoidance}]\nmin {r.min_distance:.1f} m", fontsize=8)
         ax.set_aspect("equal", adjustable="datalim")
         ax.tick_params(labelsize=7)

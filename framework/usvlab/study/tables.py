@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import pandas as pd
 
 from ..contract.storage import atomic_path, atomic_write_text
@@ -95,3 +96,44 @@ def markdown_table_of(view: pd.DataFrame, names: dict[str, str]) -> str:
 
     cells = pd.DataFrame({c: [fmt(v, c in INTEGER_COLUMNS) for v in view[c]] for c in view.columns})
     return str(cells.rename(columns=names).to_markdown(index=False, disable_numparse=True)) + "\n"
+
+
+def mean_interval(values: Any) -> str:
+    """``mean ± half-width`` of the 95 % normal interval of the finite values (``-`` without any)."""
+    v = np.asarray([x for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))], dtype=float)
+    if not len(v):
+        return "-"
+    half = 1.96 * v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else 0.0
+    return f"{v.mean():.2f} ± {half:.2f}"
+
+
+def condition_table(study: Path, suite: str, conditions: Mapping[str, str]) -> str:
+    """A study's table for one suite: a row per condition and policy variant, from the result stores
+    ``study/<suite>-<condition>`` (those that exist), with collisions, ``d_min`` violations, goals and groundings as
+    rates with 95 % Wilson intervals, alterations and the COLREG score as means with 95 % normal intervals."""
+    from .stats import rate
+    from .store import current_results, load_results
+
+    head = "| condition | policy | runs | collisions | d_min violated | goal reached | grounded | alterations | COLREG score |"
+    lines = [head, "|" + "---|" * 9]
+    for key, label in conditions.items():
+        folder = study / f"{suite}-{key}"
+        if not (folder / "results.parquet").exists():
+            continue
+        df = current_results(load_results(folder))
+        for variant, g in df.groupby("variant", sort=False):
+            land = "grounded" in g and "min_distance_to_land" in g and g["min_distance_to_land"].notna().any()
+            grounded = rate(g["grounded"]).text() if land else "-"
+            lines.append(
+                f"| {label} | {variant} | {len(g)} | {rate(g['collided']).text()} | {rate(g['safety_violated']).text()} "
+                f"| {rate(g['reached_goal']).text()} | {grounded} | {mean_interval(g['course_alterations'].to_numpy())} "
+                f"| {mean_interval(g['colreg_score'].to_numpy())} |"
+            )
+    return "\n".join(lines)
+
+
+def study_tables(study: Path, conditions: Mapping[str, str]) -> str:
+    """:func:`condition_table` of every suite with a store ``study/<suite>-<condition>``, under a heading each."""
+    stores = [p for p in study.iterdir() if (p / "results.parquet").is_file() and "-" in p.name]
+    suites = sorted({p.name.rsplit("-", 1)[0] for p in stores})
+    return "\n".join(f"### {suite}\n\n{condition_table(study, suite, conditions)}\n" for suite in suites)
