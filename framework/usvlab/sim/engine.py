@@ -13,6 +13,9 @@ The pieces of a run (:func:`run_settings`, :func:`own_vessel`, :func:`traffic_mo
 
 from __future__ import annotations
 
+import contextlib
+import gc
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import pandas as pd
@@ -77,6 +80,25 @@ def simulate(scenario: Scenario, registry: Registry) -> SimulationOutput:
     sim = Simulation(scenario, registry)
     sim.reset()
     step = sim.step
-    while not sim.done:
-        step()
+    with _collector_skips_the_heap():
+        while not sim.done:
+            step()
     return SimulationOutput(scenario, sim.trajectory(), sim.wall_time, sim.vessel, sim.traffic)
+
+
+@contextlib.contextmanager
+def _collector_skips_the_heap() -> Iterator[None]:
+    """For the time of the loop, the objects that existed before it (the modules, a batch's tables) are left out of
+    the garbage collector's scans (``gc.freeze``), so that a full collection triggered by the loop's allocations scans
+    only what the run made.  A full collection of a large heap otherwise stalls a short run several-fold (a Table 4
+    run of ``none`` at a real-time factor of 400 instead of 2,500 in a process holding a few hundred thousand
+    objects).  Nothing escapes collection: what the loop makes is collected as usual, and the objects are handed back
+    afterwards (``gc.unfreeze``)."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
