@@ -30,7 +30,7 @@ def linear_prediction(
     velocity = course_velocity(speeds, courses)
     if disturbance is not None:
         velocity = disturbance.ground_velocity(velocity)
-    return np.zeros(n), np.broadcast_to(eta[:2], (n, 2)), velocity
+    return np.zeros(n), np.repeat(np.asarray(eta[:2], dtype=float)[None, :], n, axis=0), velocity
 
 
 @dataclass(frozen=True)

@@ -104,7 +104,12 @@ def course_velocity(speed: ArrayLike, course: ArrayLike) -> NDArray[np.float64]:
     """NED velocity ``[v_north, v_east]`` (m/s) of a given speed (m/s) and course (rad); shape ``(..., 2)``."""
     speed = np.asarray(speed, dtype=float)
     course = np.asarray(course, dtype=float)
-    return np.stack(np.broadcast_arrays(speed * np.cos(course), speed * np.sin(course)), axis=-1)
+    north, east = speed * np.cos(course), speed * np.sin(course)
+    if north.shape != east.shape:  # cannot happen for one shape: speed * f(course) has the broadcast shape already
+        north, east = np.broadcast_arrays(north, east)
+    out = np.empty((*north.shape, 2))
+    out[..., 0], out[..., 1] = north, east
+    return out
 
 
 def relative_bearing(own_position: ArrayLike, own_heading: ArrayLike, target_position: ArrayLike) -> NDArray[np.float64] | float:
