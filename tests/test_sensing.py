@@ -314,3 +314,25 @@ def test_bad_sensing_configurations_name_the_field(components, field, text):
 )
 def test_the_sensing_kinds_conform(registry, family, kind):
     assert check_component(registry, family, kind) == []
+
+
+def test_the_kalman_trackers_batched_prediction_is_each_tracks_own():
+    """The tracker predicts all its tracks to the present at once (the blocks of F P F^T): each is its own prediction."""
+    from filterpy.kalman import KalmanFilter
+
+    from usvlab_sensing.kalman import Track, predicted_all
+
+    rng = np.random.default_rng(7)
+    tracks = []
+    for i in range(6):
+        kf = KalmanFilter(dim_x=4, dim_z=2)
+        kf.x = rng.normal(0.0, 100.0, (4, 1))
+        a = rng.normal(size=(4, 4))
+        kf.P = a @ a.T
+        tracks.append(Track(str(i), "", kf, float(rng.uniform(0.0, 5.0)), 8.0, True))
+    for t in (0.0, 2.5, 5.0, 11.3):
+        x, P = predicted_all(tracks, t, 0.05)
+        for k, tr in enumerate(tracks):
+            x1, P1 = tr.predicted(t, 0.05)
+            np.testing.assert_allclose(x[k], x1, rtol=1e-12, atol=1e-9)
+            np.testing.assert_allclose(P[k], P1, rtol=1e-12, atol=1e-9)

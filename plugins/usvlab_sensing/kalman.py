@@ -75,6 +75,32 @@ class Track:
         return F @ x, F @ P @ F.T + process_noise(dt, q)
 
 
+def predicted_all(tracks: list[Track], t: float, q: float) -> tuple[Array, Array]:
+    """:meth:`Track.predicted` of every track at ``t`` (s) at once: states ``(k, 4)`` and covariances ``(k, 4, 4)``.
+
+    ``F P F^T`` by its blocks (``F = [[I, dt I], [0, I]]``): with ``P = [[A, B], [C, D]]``, ``A + dt (B + C) + dt^2
+    D``, ``B + dt D``, ``C + dt D`` and ``D`` (the products with the zeros and ones of ``F`` left out)."""
+    dt = np.maximum(np.array([t - tr.time for tr in tracks]), 0.0)
+    x = np.array([tr.kf.x.reshape(4) for tr in tracks])
+    P = np.array([tr.kf.P for tr in tracks])
+    h = dt[:, None, None]
+    A, B, C, D = P[:, :2, :2], P[:, :2, 2:], P[:, 2:, :2], P[:, 2:, 2:]
+    out = np.empty_like(P)
+    out[:, :2, :2] = A + h * (B + C) + (h * h) * D
+    out[:, :2, 2:] = B + h * D
+    out[:, 2:, :2] = C + h * D
+    out[:, 2:, 2:] = D
+    a, b, c = q * (dt**3 / 3.0), q * (dt**2 / 2.0), q * dt  # the process noise of process_noise(dt, q)
+    for i in (0, 1):
+        out[:, i, i] += a
+        out[:, i, i + 2] += b
+        out[:, i + 2, i] += b
+        out[:, i + 2, i + 2] += c
+    xp = x.copy()
+    xp[:, :2] += dt[:, None] * x[:, 2:]
+    return xp, out
+
+
 class KalmanTracker(Tracker):
     """Constant-velocity Kalman filters (filterpy), gated global-nearest-neighbour association, M-of-N initiation."""
 
@@ -126,9 +152,7 @@ class KalmanTracker(Tracker):
         shown = [tr for tr in self.tracks if tr.confirmed]
         if not shown:
             return Tracks.none()
-        states = [tr.predicted(t, p.process_noise) for tr in shown]
-        x = np.array([s[0] for s in states])
-        P = np.array([s[1] for s in states])
+        x, P = predicted_all(shown, t, p.process_noise)
         return Tracks(
             tuple(tr.id for tr in shown), x[:, :2], x[:, 2:], np.array([tr.length for tr in shown]), P[:, :2, :2], P[:, 2:, 2:]
         )
