@@ -43,9 +43,11 @@ docs: setup
 docs-reference: setup
 	$(BIN)/python -m usvlab.app.docgen
 
-# The hypothesis profile "ci" is derandomised: the same examples on every run.
+# The hypothesis profile "ci" is derandomised: the same examples on every run.  The test files are spread over
+# TEST_WORKERS processes (pytest-xdist, a file's tests in one process: its module fixtures are built once).
+TEST_WORKERS ?= 2
 test: setup $(VENV)/.installed-example lint docs
-	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q
+	HYPOTHESIS_PROFILE=ci $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 test-fast: setup $(VENV)/.installed-example
 	$(BIN)/python -m pytest -q -m "not slow"

@@ -207,9 +207,7 @@ def test_a_replay_changed_after_loading_is_cut_again_for_its_new_window(replay, 
     longer = sc.with_changes({"duration": 700.0})  # the 400 s cut does not cover it: read the recording again
     vessels = {v["name"]: v["reports"] for v in longer.components.traffic.params["tracks"]["vessels"]}
     assert vessels["USVLAB_TRADER"][-1][0] > 690.0 and longer.components.traffic.params["tracks"]["window"]["duration"] == 700
-    assert usvlab.run(longer).trajectory["obs.USVLAB_TRADER.x"].iloc[-1] == pytest.approx(
-        usvlab.run(longer).trajectory["obs.USVLAB_TRADER.x"].iloc[-1]
-    )
+    assert vessels["USVLAB_EXPRESS"][-1][0] == pytest.approx(562.0)  # its last report, beyond the 400 s cut
     # without the recording a changed window is refused, naming the field, rather than replayed from the old cut
     data = sc.model_dump(mode="json")
     data["components"]["traffic"]["params"]["tracks"]["path"] = str(tmp_path / "gone.nmea")
