@@ -16,7 +16,7 @@ import numpy as np
 from usvlab import Array, ClosedLoopRollout
 from usvlab.contract.environment import DisturbanceEstimate
 from usvlab.contract.kinematics import body_to_ned, course_velocity, wrap_angle
-from usvlab.contract.rollout import guided, leg_passed, on_line
+from usvlab.contract.rollout import guided, leg_passed, los_at, on_line
 
 from .screening import GuidancePath, Prediction
 
@@ -151,13 +151,6 @@ class LOSGuidancePrediction:
                 best, best_err = j, abs(e - cross_track)
         return best
 
-    def _los(self, x: float, y: float, leg: int) -> tuple[float, float, float]:
-        """Path angle, cross-track error and LOS heading at ``(x, y)`` on ``leg``."""
-        a, b = self.route[leg - 1], self.route[leg]
-        psi_p = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))
-        e = -(x - float(a[0])) * math.sin(psi_p) + (y - float(a[1])) * math.cos(psi_p)
-        return psi_p, e, psi_p + math.atan(-e / self.lookahead)
-
     def _times(self, horizon: float) -> Array:
         """The sample times (s) of a path over ``horizon`` (:func:`path_times`)."""
         return path_times(self.segment, self.step, round(horizon, 6))
@@ -179,7 +172,7 @@ class LOSGuidancePrediction:
         leg = self.leg_of(eta, path_angle, cross_track)
         if leg is None:
             return None
-        psi_p, e, psi_los = self._los(float(eta[0]), float(eta[1]), leg)
+        psi_p, e, psi_los = los_at(self.route, leg, self.lookahead, float(eta[0]), float(eta[1]))
         if abs(wrap_angle(psi_los - heading)) > self.agreement:
             return None
         last = len(self.route) - 1

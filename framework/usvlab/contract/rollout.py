@@ -30,6 +30,9 @@ __all__ = [
     "ReferenceRollout",
     "RolloutResult",
     "guided",
+    "leg_passed",
+    "los_at",
+    "on_line",
     "reference_guided",
 ]
 
@@ -148,7 +151,7 @@ class GuidedRollout(Protocol):
         ...
 
 
-def _los(route: Array, leg: int, lookahead: float, x: float, y: float) -> tuple[float, float, float]:
+def los_at(route: Array, leg: int, lookahead: float, x: float, y: float) -> tuple[float, float, float]:
     """Path angle, cross-track error and LOS heading (rad, m, rad) at ``(x, y)`` on ``leg``."""
     a, b = route[leg - 1], route[leg]
     psi_p = math.atan2(float(b[1] - a[1]), float(b[0] - a[0]))
@@ -233,11 +236,11 @@ def reference_guided(
                 count = k + 1
                 break
             leg, settled = leg + 1, False
-        psi_p, e, _ = _los(route, leg, lookahead, x, y)
+        psi_p, e, _ = los_at(route, leg, lookahead, x, y)
         u, v = float(n_k[0]), float(n_k[1])
         c, s = math.cos(psi), math.sin(psi)
         vx, vy = c * u - s * v, s * u + c * v
-        psi_ref = _los(route, leg, lookahead, x + 0.5 * h * vx, y + 0.5 * h * vy)[2]
+        psi_ref = los_at(route, leg, lookahead, x + 0.5 * h * vx, y + 0.5 * h * vy)[2]
         if not settled and calm:
             settled = on_line(e_k, n_k, speed, psi_p, e)
         if settled:  # on the line: along the route at the commanded speed
