@@ -12,6 +12,7 @@ from usvlab.contract.integrators import semi_implicit_euler
 from usvlab.contract.kinematics import course_velocity, wrap_angle
 from usvlab.contract.rollout import ReferenceRollout
 from usvlab.sim.vessel import RunSettings, bound_policy
+from usvlab_avoidance.prediction import ClosedLoopPrediction
 from usvlab_avoidance.sbg_srf import radial_compensation
 from usvlab_avoidance.velocity_obstacle import in_total_velocity_obstacle
 
@@ -191,12 +192,62 @@ def test_compiled_rollout_equals_reference_rollout(shared_registry, u, v, r, psi
     s = np.array(speeds)
     c = psi + np.array(offsets[: len(s)])
     reference = ReferenceRollout(ctl, lambda e, n, tau, h: semi_implicit_euler(plant, e, n, tau, h))
-    a = fast(eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
-    b = reference(eta0, nu0, s, c, 0.1, math.radians(1.0), 150)
-    np.testing.assert_array_equal(a.t, b.t)
-    assert a.steps == b.steps
-    np.testing.assert_allclose(a.eta, b.eta, atol=1e-8)
-    np.testing.assert_allclose(a.nu, b.nu, atol=1e-10)
+    for speed_tolerance in (math.inf, 0.3):  # the heading's settling alone, and with the speed's
+        a = fast(eta0, nu0, s, c, 0.1, math.radians(1.0), 150, speed_tolerance=speed_tolerance)
+        b = reference(eta0, nu0, s, c, 0.1, math.radians(1.0), 150, speed_tolerance=speed_tolerance)
+        np.testing.assert_array_equal(a.t, b.t)
+        assert a.steps == b.steps
+        np.testing.assert_allclose(a.eta, b.eta, atol=1e-8)
+        np.testing.assert_allclose(a.nu, b.nu, atol=1e-10)
+
+
+@given(u=st.floats(1.0, 6.0), change=st.floats(0.5, 2.0), sign=st.sampled_from([-1.0, 1.0]), psi=st.floats(-3.0, 3.0))
+@settings(max_examples=25)
+def test_a_speed_tolerance_rolls_a_speed_change_on_until_the_speed_has_settled(shared_registry, u, change, sign, psi):
+    """A change of speed alone is accomplished at once by the heading's criterion (``t_i = 0``, the present speed);
+    with a speed tolerance the loop runs until the surge speed is within it of the candidate's, or to the cap."""
+    plant = shared_registry.make("plant", "fossen3dof")
+    ctl = shared_registry.make("controller", "pd")
+    ctl.bind(plant)
+    fast = shared_registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
+    assert fast is not None
+    target = max(u + sign * change, 0.0)
+    assume(abs(target - u) > 0.3)
+    eta0, nu0 = np.array([0.0, 0.0, psi]), np.array([u, 0.0, 0.0])
+    speeds, headings = np.array([target]), np.array([psi])
+    plain = fast(eta0, nu0, speeds, headings, 0.1, math.radians(1.0), 150)
+    assert plain.t[0] == 0.0 and plain.nu[0, 0] == u
+    settled = fast(eta0, nu0, speeds, headings, 0.1, math.radians(1.0), 150, speed_tolerance=0.3)
+    assert settled.t[0] > 0.0
+    assert abs(settled.nu[0, 0] - target) < 0.3 or settled.t[0] == pytest.approx(15.0)
+    assert abs(settled.nu[0, 0] - target) < abs(u - target)  # on its way to the candidate's speed
+
+
+@given(u=st.floats(1.0, 6.0), psi=st.floats(-3.0, 3.0), offsets=st.lists(st.floats(-1.5, 1.5), min_size=4, max_size=4))
+@settings(max_examples=25)
+def test_pvo_predicts_a_change_of_speed_alone_until_the_speed_settles(shared_registry, u, psi, offsets):
+    """``speed_tolerance``: a candidate keeping the present heading is rolled on until its speed is within the
+    tolerance (or to the cap); every candidate that turns is predicted as with the paper's criterion."""
+    plant = shared_registry.make("plant", "fossen3dof")
+    ctl = shared_registry.make("controller", "pd")
+    ctl.bind(plant)
+    fast = shared_registry.closed_loop_rollout(plant, ctl, "semi_implicit_euler")
+    assert fast is not None
+    paper = ClosedLoopPrediction.of(fast, 0.1, 1.0, 15.0, False)
+    settled = ClosedLoopPrediction.of(fast, 0.1, 1.0, 15.0, False, 0.3)
+    eta, nu = np.array([0.0, 0.0, psi]), np.array([u, 0.0, 0.0])
+    speeds = np.array([u, u - 0.8, u + 1.5, *(u + np.arange(4) - 1.5)])
+    courses = np.array([psi, psi, psi, *(psi + np.array(offsets))])
+    t_a, p_a, v_a = paper(eta, nu, speeds, courses)
+    t_b, p_b, v_b = settled(eta, nu, speeds, courses)
+    turns = t_a > 0.0
+    np.testing.assert_array_equal(t_a[turns], t_b[turns])
+    np.testing.assert_array_equal(p_a[turns], p_b[turns])
+    assert t_a[0] == t_b[0] == 0.0  # no change at all
+    for i in (1, 2):  # speed alone: at once and at the present speed before, at (or towards) the candidate's now
+        assert t_a[i] == 0.0 and np.hypot(*v_a[i]) == pytest.approx(u)
+        assert t_b[i] > 0.0
+        assert abs(np.hypot(*v_b[i]) - speeds[i]) < 0.3 + 1e-9 or t_b[i] == pytest.approx(15.0)
 
 
 def test_no_compiled_rollout_for_other_integrators(shared_registry):

@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 
 import usvlab
+from usvlab.sim.registry import default_registry
+from usvlab.study.montecarlo import load_spec, samples
 
 pytestmark = pytest.mark.slow
 
@@ -69,11 +71,14 @@ def test_an_overtaken_vessel_is_passed_on_one_side_only():
 
 
 def test_a_stand_on_vessel_to_two_crossing_vessels_alters_course_a_few_times():
-    """Two vessels crossing from port, the own ship stand-on to both: at most 6 alterations (before: 17)."""
+    """Two vessels crossing from port, the own ship stand-on to both: at most 6 alterations (before: 17), and an
+    action that is readily apparent (rule 8(b)): a course alteration, or the speed cut by at least half (this one
+    slows from 5 to 2.5 m/s on its course)."""
     r = usvlab.run(encounter("stand_on_684", [(347.746, -212.304, 1.80126, 3.5384), (26.456, -288.813, 0.8952, 7.1943)]))
     m = r.metrics
     assert {e["role"] for e in m.encounters.values()} == {"stand_on"}
-    assert 1 <= m.course_alterations <= 6
+    assert m.course_alterations <= 6
+    assert m.course_alterations >= 1 or float(r.trajectory["u_d"].min()) <= 0.5 * 5.0 + 1e-9
     assert m.reached_goal and not m.collided and m.min_distance >= D_MIN + SAFETY_MARGIN / 2
 
 
@@ -86,3 +91,17 @@ def test_the_safety_margin_holds_in_the_closed_loop():
     assert m.min_distance >= D_MIN + SAFETY_MARGIN / 2
     heading = np.degrees(usvlab.wrap_angle(r.trajectory["psi"].to_numpy()))
     assert heading.max() >= 30.0 - 1e-6 and math.isfinite(m.min_distance)
+
+
+def test_a_change_of_speed_alone_is_predicted_at_the_speed_it_changes_to():
+    """Random encounter 79 of ``scenarios/montecarlo/random_encounters.yaml``: the search chose to slow the ship from
+    4 to 3.5 m/s on its heading.  With the paper's criterion such a candidate is accomplished at once, at the present
+    speed, so every speed on the present heading looked alike to the search, and each later check, made as the
+    speed fell, found the decision at risk: 9 alterations of 2-4 deg.  Predicted until the speed settles
+    (``speed_tolerance``), at most 6."""
+    spec_path = Path(__file__).resolve().parents[1] / "scenarios" / "montecarlo" / "random_encounters.yaml"
+    drawn = samples(load_spec(spec_path), default_registry(), relative_to=spec_path.parent)[79]
+    assert drawn.name == "random_encounters_0079" and drawn.components.avoidance.kind == "pvo"
+    m = usvlab.run(drawn).metrics
+    assert 1 <= m.course_alterations <= 6
+    assert m.reached_goal and not m.collided and m.min_distance >= drawn.d_min + SAFETY_MARGIN / 2

@@ -220,6 +220,13 @@ class PVOParams(SearchParams):
     prediction_step: float | None = Field(
         None, gt=0, description="integration step of the prediction, s; default the sampling period T"
     )
+    speed_tolerance: float | None = Field(
+        0.3,
+        gt=0,
+        description="a candidate that keeps the present heading (within course_tolerance_deg) changes its speed "
+        "alone: its manoeuvre is accomplished once the surge speed error is below this, m/s, within rollout_cap "
+        "(null: at once, the paper's criterion, which predicts such a candidate at the present speed)",
+    )
     post_manoeuvre_velocity: Literal["predicted", "candidate"] = Field(
         "predicted", description="velocity used after t_i: the predicted one (paper) or the candidate's"
     )

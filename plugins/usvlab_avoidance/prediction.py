@@ -35,7 +35,8 @@ def linear_prediction(
 
 @dataclass(frozen=True)
 class ClosedLoopPrediction:
-    """Eqs. (11)-(12), Fig. 7: the controller on the plant rolled forward until the course change is accomplished.
+    """Eqs. (11)-(12), Fig. 7: the controller on the plant rolled forward until the course change is accomplished
+    (for a change of speed alone, with a speed tolerance, the speed change).
 
     Attributes
     ----------
@@ -49,6 +50,10 @@ class ClosedLoopPrediction:
         Longest prediction, in steps of ``step``.
     candidate_velocity
         After ``t_i`` take the candidate's velocity instead of the predicted one.
+    speed_tolerance
+        A candidate whose heading change is accomplished at once (it keeps the present heading) changes its
+        speed alone: it is rolled on until its surge speed error is below this (m/s), within ``max_steps``;
+        ``inf``: accomplished at once, at the present speed (the paper's criterion).
     """
 
     rollout: ClosedLoopRollout
@@ -56,13 +61,28 @@ class ClosedLoopPrediction:
     tolerance: float
     max_steps: int
     candidate_velocity: bool
+    speed_tolerance: float = math.inf
 
     @classmethod
     def of(
-        cls, rollout: ClosedLoopRollout, step: float, tolerance_deg: float, cap: float, candidate_velocity: bool
+        cls,
+        rollout: ClosedLoopRollout,
+        step: float,
+        tolerance_deg: float,
+        cap: float,
+        candidate_velocity: bool,
+        speed_tolerance: float | None = None,
     ) -> ClosedLoopPrediction:
-        """The prediction with a step ``step`` (s), a tolerance in degrees and a cap ``cap`` (s)."""
-        return cls(rollout, step, math.radians(tolerance_deg), int(math.ceil(cap / step - 1e-9)), candidate_velocity)
+        """The prediction with a step ``step`` (s), a tolerance in degrees, a cap ``cap`` (s) and a speed tolerance
+        (m/s, ``None``: none)."""
+        return cls(
+            rollout,
+            step,
+            math.radians(tolerance_deg),
+            int(math.ceil(cap / step - 1e-9)),
+            candidate_velocity,
+            math.inf if speed_tolerance is None else float(speed_tolerance),
+        )
 
     def __call__(
         self, eta: Array, nu: Array, speeds: Array, courses: Array, disturbance: DisturbanceEstimate | None = None
@@ -81,15 +101,33 @@ class ClosedLoopPrediction:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps)
         else:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps, disturbance=disturbance)
-        if not math.isfinite(float(np.add.reduce(res.eta, axis=None)) + float(np.add.reduce(res.nu, axis=None))):
+        t_i, eta_i, nu_i = res.t, res.eta, res.nu
+        if self.speed_tolerance < math.inf:
+            # the candidates that keep the present heading change their speed alone: on until the speed settles
+            alone = np.nonzero((t_i == 0.0) & (np.abs(speeds - float(nu[0])) >= self.speed_tolerance))[0]
+            if len(alone):
+                sub = self.rollout(
+                    eta,
+                    nu,
+                    speeds[alone],
+                    courses[alone],
+                    self.step,
+                    self.tolerance,
+                    self.max_steps,
+                    disturbance=None if disturbance is None or disturbance.is_calm else disturbance,
+                    speed_tolerance=self.speed_tolerance,
+                )
+                t_i, eta_i, nu_i = np.array(t_i), np.array(eta_i), np.array(nu_i)
+                t_i[alone], eta_i[alone], nu_i[alone] = sub.t, sub.eta, sub.nu
+        if not math.isfinite(float(np.add.reduce(eta_i, axis=None)) + float(np.add.reduce(nu_i, axis=None))):
             raise FloatingPointError(
                 "the closed-loop prediction diverged (non-finite predicted state): "
                 "the controller gains or the plant make the loop unstable"
             )
-        vel = course_velocity(speeds, courses) if self.candidate_velocity else body_to_ned(res.eta[:, 2], res.nu)[:, :2]
+        vel = course_velocity(speeds, courses) if self.candidate_velocity else body_to_ned(eta_i[:, 2], nu_i)[:, :2]
         if disturbance is not None:
             vel = disturbance.ground_velocity(vel)
-        return res.t, res.eta[:, :2], vel
+        return t_i, eta_i[:, :2], vel
 
 
 @dataclass(frozen=True)

@@ -575,6 +575,7 @@ class PVO(VelocitySearchPolicy):
             p.course_tolerance_deg,
             p.rollout_cap,
             p.post_manoeuvre_velocity == "candidate",
+            p.speed_tolerance,
         )
         route = context.route
         self._grid_prediction: tuple[tuple[Any, ...], Prediction] | None = None

@@ -73,6 +73,7 @@ def _rollout(
     eta_out: Array,
     nu_out: Array,
     env: Array,
+    speed_tol: float,
 ) -> int:
     """Every candidate's closed loop to its accomplished heading change; the states into the ``_out`` arrays."""
     # long: the fused closed loop of one candidate after the other; split, numba would no longer keep it in registers
@@ -93,7 +94,7 @@ def _rollout(
         k = 0
         e = _wrap(psid - psi)
         cp, sp = math.cos(psi), math.sin(psi)
-        while k < max_steps and abs(e) >= tol:
+        while k < max_steps and (abs(e) >= tol or abs(ud - u) >= speed_tol):
             au, av, ar = abs(u), abs(v), abs(r)
             d11 = -(c[XU1] + c[XU2] * au + c[XU3] * u * u)
             d22 = -(c[YV1] + c[YV2] * av + c[YV3] * v * v)
@@ -198,7 +199,7 @@ def _guided(
             continue
         ref[0] = psi_ref
         steps = max(1, int(round(h / dt)))
-        _rollout(e_k, n_k, speeds, ref, dt, 0.0, steps, c, t1, e1, n1, env)
+        _rollout(e_k, n_k, speeds, ref, dt, 0.0, steps, c, t1, e1, n1, env, math.inf)
         e_k[0], e_k[1], e_k[2] = e1[0, 0], e1[0, 1], e1[0, 2]
         n_k[0], n_k[1], n_k[2] = n1[0, 0], n1[0, 1], n1[0, 2]
     return n
@@ -245,6 +246,7 @@ class FossenPDRollout:
         max_steps: int,
         *,
         disturbance: DisturbanceEstimate | None = None,
+        speed_tolerance: float = math.inf,
     ) -> RolloutResult:
         """The compiled rollout (see :class:`usvlab.ClosedLoopRollout`), in the ``disturbance`` if one is given."""
         env = _CALM if disturbance is None or disturbance.is_calm else disturbance.vector
@@ -263,6 +265,7 @@ class FossenPDRollout:
             eta,
             nu,
             env,
+            float(speed_tolerance),
         )
         return RolloutResult(t, eta, nu, int(steps))
 

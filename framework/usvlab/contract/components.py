@@ -25,6 +25,7 @@ imports it for the base classes stays light and the type-checking graph stays ac
 from __future__ import annotations
 
 import functools
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -635,8 +636,11 @@ class ClosedLoopRollout(Protocol):
 
     For every candidate ``(speeds[i], headings[i])`` the controller drives the plant from
     ``(eta0, nu0)`` until the heading error is below ``tolerance`` (rad) or ``max_steps``
-    steps of ``dt`` (s) have passed.  ``eta0``, ``nu0`` have shape ``(3,)``, the candidates
-    ``(n,)``.  ``disturbance`` (keyword, optional) is the environment as the prediction holds it
+    steps of ``dt`` (s) have passed.  With a finite ``speed_tolerance`` (keyword, m/s) the change
+    is accomplished only once the surge speed error ``|speeds[i] - u|`` is below it as well (the
+    speed settles more slowly than the heading: a candidate that changes the speed alone is
+    otherwise accomplished at once, at the present speed).  ``eta0``, ``nu0`` have shape ``(3,)``,
+    the candidates ``(n,)``.  ``disturbance`` (keyword, optional) is the environment as the prediction holds it
     (:class:`usvlab.contract.environment.DisturbanceEstimate`): its NED force, turned into the
     body frame at every predicted heading, is added to the control forces, and its current to
     the kinematics; ``None`` or a calm estimate predict calm water.
@@ -653,6 +657,7 @@ class ClosedLoopRollout(Protocol):
         max_steps: int,
         *,
         disturbance: DisturbanceEstimate | None = None,
+        speed_tolerance: float = math.inf,
     ) -> RolloutResult:
         """Predicted states per candidate (see the class docstring)."""
         ...

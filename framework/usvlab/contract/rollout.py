@@ -63,6 +63,7 @@ class ReferenceRollout:
         max_steps: int,
         *,
         disturbance: DisturbanceEstimate | None = None,
+        speed_tolerance: float = math.inf,
     ) -> RolloutResult:
         """Roll every candidate forward (see :class:`usvlab.ClosedLoopRollout`).
 
@@ -82,6 +83,9 @@ class ReferenceRollout:
             The environment as the prediction holds it (``None`` or calm: still water): its force,
             turned into the body frame at each predicted heading, acts with the control forces, and
             its current carries the ship over ground.
+        speed_tolerance
+            Surge speed error (m/s) below which, with the heading's, the change counts as accomplished
+            (``inf``: the heading's alone).
         """
         if disturbance is not None and disturbance.is_calm:
             disturbance = None
@@ -89,7 +93,15 @@ class ReferenceRollout:
         eta = np.tile(np.asarray(eta0, dtype=float), (n, 1))
         nu = np.tile(np.asarray(nu0, dtype=float), (n, 1))
         t = np.zeros(n)
-        active = np.nonzero(np.abs(wrap_angle(headings - eta[:, 2])) >= tolerance)[0]
+        speeds = np.asarray(speeds, dtype=float)
+
+        def unsettled(idx: np.ndarray, eta_i: Array, nu_i: Array) -> np.ndarray:
+            off = np.abs(wrap_angle(headings[idx] - eta_i[:, 2])) >= tolerance
+            if speed_tolerance < math.inf:
+                off |= np.abs(speeds[idx] - nu_i[:, 0]) >= speed_tolerance
+            return idx[off]
+
+        active = unsettled(np.arange(n), eta, nu)
         steps = 0
         zeros = np.zeros(n)
         for k in range(1, max_steps + 1):
@@ -105,7 +117,7 @@ class ReferenceRollout:
             eta[active], nu[active] = e1, n1
             steps += len(active)
             t[active] = k * dt
-            active = active[np.abs(wrap_angle(headings[active] - e1[:, 2])) >= tolerance]
+            active = unsettled(active, e1, n1)
         return RolloutResult(t, eta, nu, steps)
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import itertools
+import math
 import tempfile
 from collections.abc import Callable, Mapping
 from functools import partial
@@ -337,9 +339,12 @@ def check_compiled_rollouts(registry: Registry, family: str, kind: str) -> Probl
         # calm water, and a current with an environmental force if the plant takes loads (nu_dot's tau_env)
         takes_loads = "tau_env" in inspect.signature(plant.nu_dot).parameters
         disturbances = (None, _test_disturbance(plant)) if takes_loads else (None,)
-        for dist in disturbances:
-            a = fast(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200, disturbance=dist)
-            b = reference(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200, disturbance=dist)
+        # the heading's settling alone, and with the speed's
+        for dist, speed_tolerance in itertools.product(disturbances, (math.inf, 0.1)):
+            a = fast(eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200, disturbance=dist, speed_tolerance=speed_tolerance)
+            b = reference(
+                eta0, nu0, speeds, headings, 0.1, np.radians(1.0), 200, disturbance=dist, speed_tolerance=speed_tolerance
+            )
             pairs = ((a.t, b.t), (a.eta, b.eta), (a.nu, b.nu))
             # np.max, not max(): a NaN (a rollout that diverged) must fail the check below, not vanish
             err = float(np.max([err, *(float(np.max(np.abs(np.asarray(x) - np.asarray(y)))) for x, y in pairs)]))
