@@ -104,6 +104,7 @@ to a collaborator built from its parameters in ``reset``: the COLREG duties per 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import abstractmethod
 from collections.abc import Iterator
@@ -298,8 +299,12 @@ class VelocitySearchPolicy(AvoidancePolicy):
             f, future = np.zeros(len(speeds), dtype=bool), np.full(len(speeds), np.inf)
         if self._land_out_of_reach(eta, float(np.max(speeds, initial=0.0))):
             return f, future
-        clearance = self.land.of(eta, prediction, courses, abs(float(nu[0])))
+        clearance = self.land.of(eta, self.land_prediction(eta, nu, speeds, courses, prediction), courses, abs(float(nu[0])))
         return f + self.land.penalty(clearance), np.minimum(future, clearance)
+
+    def land_prediction(self, eta: Array, nu: Array, speeds: Array, courses: Array, prediction: Prediction | None) -> Prediction:
+        """The prediction the land screen takes: the traffic's (``prediction`` if made already, else :meth:`predict`)."""
+        return self.predict(eta, nu, speeds, courses) if prediction is None else prediction
 
     def _land_out_of_reach(self, eta: Array, speed: float) -> bool:
         """No path of these candidates (the fastest at ``speed`` m/s through the water) can come near land."""
@@ -398,7 +403,8 @@ class VelocitySearchPolicy(AvoidancePolicy):
         """The clearance (m) from land of one velocity's predicted path."""
         assert self.land is not None
         speeds, headings = np.array([speed]), np.array([heading])
-        return float(self.land.of(eta, self.predict(eta, nu, speeds, headings), headings, abs(float(nu[0])))[0])
+        prediction = self.land_prediction(eta, nu, speeds, headings, None)
+        return float(self.land.of(eta, prediction, headings, abs(float(nu[0])))[0])
 
     def _decide_literal(
         self, eta: Array, nu: Array, obstacles: Obstacles, command: GuidanceCommand, pf: AvoidanceDecision
@@ -577,6 +583,9 @@ class PVO(VelocitySearchPolicy):
             p.post_manoeuvre_velocity == "candidate",
             p.speed_tolerance,
         )
+        self.prediction_of_turns = (
+            None if p.speed_tolerance is None else dataclasses.replace(self.prediction, speed_tolerance=math.inf)
+        )
         route = context.route
         self._grid_prediction: tuple[tuple[Any, ...], Prediction] | None = None
         self._guidance_cache: tuple[float, GuidancePath, tuple[float, float], float] | None = None
@@ -589,6 +598,17 @@ class PVO(VelocitySearchPolicy):
                 p.prediction_step or context.dt,
                 p.guidance_segment,
             )
+
+    def land_prediction(self, eta: Array, nu: Array, speeds: Array, courses: Array, prediction: Prediction | None) -> Prediction:
+        """The land screen predicts every candidate to its heading's settling, a change of speed alone at once
+        (``speed_tolerance`` is the traffic's): its path runs on at no less than the present speed
+        (:meth:`usvlab_avoidance.static.StaticClearance.of`), so a later start would only lengthen it."""
+        turns = self.prediction_of_turns
+        if turns is None:
+            return super().land_prediction(eta, nu, speeds, courses, prediction)
+        if self.disturbed.calm:
+            return turns(eta, nu, speeds, courses)
+        return turns(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
 
     def _longest_manoeuvre(self) -> float:
         """``rollout_cap`` (s)."""
