@@ -3,8 +3,8 @@
 # Step-1 duties, the raw cost of eq. (16), no safety margin and an immediate hand-back.
 # "persistence only" keeps everything literal but for persistent decisions and the hand-back
 # with hysteresis (pvo's later additions pinned off: no progress review, the command predicted
-# as a constant course, no cone hysteresis, vo's review gain, a change of speed alone accomplished
-# at once). The defaults are usvlab's (docs/conventions.md).
+# as a constant course, no cone hysteresis, vo's review gain). The defaults are usvlab's
+# (docs/conventions.md).
 vo_paper_literal:
   kind: vo
   description: "vo, paper-literal"
@@ -23,13 +23,13 @@ pvo_paper_literal:
   description: "pvo, paper-literal"
   params: {decision: every_sample, handback: immediate, colreg_duties: paper, cost_scale: paper, safety_margin: 0.0,
            escape_horizon: null, review_period: null, progress_review: false, guidance_prediction: command,
-           decision_hysteresis: 0.0, review_gain: 2.0, speed_tolerance: null}
+           decision_hysteresis: 0.0, review_gain: 2.0}
 pvo_persistence_only:
   kind: pvo
   description: "pvo, persistence only"
   params: {decision: persistent, handback: clear, handback_requires_opening: false, colreg_duties: paper, cost_scale: paper,
            safety_margin: 0.0, escape_horizon: null, review_period: null, progress_review: false,
-           guidance_prediction: command, decision_hysteresis: 0.0, review_gain: 2.0, speed_tolerance: null}
+           guidance_prediction: command, decision_hysteresis: 0.0, review_gain: 2.0}
 pvo_handback_once_past:
   kind: pvo
   description: "pvo, hand back once past"
