@@ -85,12 +85,19 @@ class ClosedLoopPrediction:
         )
 
     def __call__(
-        self, eta: Array, nu: Array, speeds: Array, courses: Array, disturbance: DisturbanceEstimate | None = None
+        self,
+        eta: Array,
+        nu: Array,
+        speeds: Array,
+        courses: Array,
+        disturbance: DisturbanceEstimate | None = None,
+        settle_speed: bool = True,
     ) -> Prediction:
         """The predicted state of every candidate when its heading change is accomplished.
 
         ``nu`` is relative to the water; in a ``disturbance`` the rollout integrates its force and
-        current, and the velocity after ``t_i`` is over ground (the current added).
+        current, and the velocity after ``t_i`` is over ground (the current added).  ``settle_speed=False``:
+        the paper's criterion for every candidate, whatever ``speed_tolerance``.
 
         Raises
         ------
@@ -102,7 +109,7 @@ class ClosedLoopPrediction:
         else:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps, disturbance=disturbance)
         t_i, eta_i, nu_i = res.t, res.eta, res.nu
-        if self.speed_tolerance < math.inf:
+        if settle_speed and self.speed_tolerance < math.inf:
             # the candidates that keep the present heading change their speed alone: on until the speed settles
             alone = np.nonzero((t_i == 0.0) & (np.abs(speeds - float(nu[0])) >= self.speed_tolerance))[0]
             if len(alone):

@@ -104,7 +104,6 @@ to a collaborator built from its parameters in ``reset``: the COLREG duties per 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from abc import abstractmethod
 from collections.abc import Iterator
@@ -583,9 +582,6 @@ class PVO(VelocitySearchPolicy):
             p.post_manoeuvre_velocity == "candidate",
             p.speed_tolerance,
         )
-        self.prediction_of_turns = (
-            None if p.speed_tolerance is None else dataclasses.replace(self.prediction, speed_tolerance=math.inf)
-        )
         route = context.route
         self._grid_prediction: tuple[tuple[Any, ...], Prediction] | None = None
         self._guidance_cache: tuple[float, GuidancePath, tuple[float, float], float] | None = None
@@ -603,12 +599,15 @@ class PVO(VelocitySearchPolicy):
         """The land screen predicts every candidate to its heading's settling, a change of speed alone at once
         (``speed_tolerance`` is the traffic's): its path runs on at no less than the present speed
         (:meth:`usvlab_avoidance.static.StaticClearance.of`), so a later start would only lengthen it."""
-        turns = self.prediction_of_turns
-        if turns is None:
+        if self.params.speed_tolerance is None:
             return super().land_prediction(eta, nu, speeds, courses, prediction)
+        return self._closed_loop(eta, nu, speeds, courses, settle_speed=False)
+
+    def _closed_loop(self, eta: Array, nu: Array, speeds: Array, courses: Array, settle_speed: bool = True) -> Prediction:
+        """The closed-loop prediction through the water, in the known disturbance (``nu`` over ground)."""
         if self.disturbed.calm:
-            return turns(eta, nu, speeds, courses)
-        return turns(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
+            return self.prediction(eta, nu, speeds, courses, settle_speed=settle_speed)
+        return self.prediction(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now, settle_speed)
 
     def _longest_manoeuvre(self) -> float:
         """``rollout_cap`` (s)."""
@@ -657,10 +656,7 @@ class PVO(VelocitySearchPolicy):
             old = memo[0]
             if old[0] is speeds and old[1] is courses and old[4] is key[4] and old[2:4] == key[2:4]:
                 return memo[1]
-        if self.disturbed.calm:
-            result = self.prediction(eta, nu, speeds, courses)
-        else:
-            result = self.prediction(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
+        result = self._closed_loop(eta, nu, speeds, courses)
         if len(speeds) >= GRID_MEMO:
             for part in result:
                 part.setflags(write=False)
