@@ -14,6 +14,7 @@ from usvlab.contract.rollout import ReferenceRollout
 from usvlab.sim.vessel import RunSettings, bound_policy
 from usvlab_avoidance.prediction import ClosedLoopPrediction
 from usvlab_avoidance.sbg_srf import radial_compensation
+from usvlab_avoidance.screening import transient_distances
 from usvlab_avoidance.velocity_obstacle import in_total_velocity_obstacle
 
 
@@ -248,6 +249,93 @@ def test_pvo_predicts_a_change_of_speed_alone_until_the_speed_settles(shared_reg
         assert t_a[i] == 0.0 and np.hypot(*v_a[i]) == pytest.approx(u)
         assert t_b[i] > 0.0
         assert abs(np.hypot(*v_b[i]) - speeds[i]) < 0.3 + 1e-9 or t_b[i] == pytest.approx(15.0)
+
+
+@given(
+    start=st.tuples(coord, coord),
+    heading=st.floats(-math.pi, math.pi),
+    speeds=st.lists(
+        st.tuples(st.floats(0.0, 8.0), st.floats(0.5, 15.0), st.floats(0.2, 20.0), st.booleans()), min_size=1, max_size=3
+    ),
+    u0=st.floats(0.0, 8.0),
+    obs=st.lists(st.tuples(coord, coord, st.floats(-5.0, 5.0), st.floats(-5.0, 5.0)), min_size=1, max_size=3),
+)
+@settings(max_examples=60)
+def test_the_transient_screen_bounds_the_distance_of_a_monotone_change_of_speed(start, heading, speeds, u0, obs):
+    """``transient_distances`` is a lower bound on the distance of every obstacle from a ship that changes its speed
+    alone, monotonically (a first-order settling of time constant ``T``, or a ramp), on a held heading; and it is that
+    distance exactly when the speed does not change."""
+    o = obstacles([(x, y) for x, y, _, _ in obs], [(vx, vy) for _, _, vx, vy in obs])
+    a, d = np.array(start), np.array([math.cos(heading), math.sin(heading)])
+    tau = np.linspace(0.0, 1.0, 4001)
+    ends, v_ends, t_is, truths = [], [], [], []
+    for u1, t_i, time_constant, ramp in speeds:
+        t = tau * t_i
+        if ramp:  # u0 to u1 at a constant rate over t_i
+            s_along, u_end = u0 * t + 0.5 * (u1 - u0) * t * t / t_i, u1
+        else:
+            s_along = u1 * t + (u0 - u1) * time_constant * (1.0 - np.exp(-t / time_constant))
+            u_end = u1 + (u0 - u1) * math.exp(-t_i / time_constant)
+        own = a[None, :] + s_along[:, None] * d[None, :]
+        rel = own[:, None, :] - (o.position[None, :, :] + o.velocity[None, :, :] * t[:, None, None])
+        truths.append(np.hypot(rel[..., 0], rel[..., 1]).min(axis=0))
+        ends.append(own[-1])
+        v_ends.append(u_end * d)
+        t_is.append(t_i)
+    bound = transient_distances(a, u0 * d, np.array(t_is), np.array(ends), np.array(v_ends), o)
+    assert bound.shape == (len(speeds), len(obs))
+    assert (bound <= np.array(truths) + 1e-6).all()
+    # a speed held: the uniform motion itself, its closest point found between the samples
+    same = transient_distances(a, u0 * d, np.array([10.0]), (a + 10.0 * u0 * d)[None, :], (u0 * d)[None, :], o)
+    t = tau * 10.0
+    rel = (a[None, :] + (u0 * t)[:, None] * d[None, :])[:, None, :] - (
+        o.position[None, :, :] + o.velocity[None, :, :] * t[:, None, None]
+    )
+    sampled = np.hypot(rel[..., 0], rel[..., 1]).min(axis=0)
+    reach = (u0 + np.hypot(o.velocity[:, 0], o.velocity[:, 1])) * 10.0 / 4000
+    assert (same[0] <= sampled + 1e-9).all() and (same[0] >= sampled - reach - 1e-9).all()
+
+
+def test_the_transient_screen_of_a_ship_moving_with_the_obstacle_is_their_distance():
+    """No relative motion over the transient: the distance now, for every ``t_i``."""
+    o = obstacles([[30.0, 40.0]], [[1.0, 2.0]])
+    v = np.array([1.0, 2.0])
+    got = transient_distances(np.zeros(2), v, np.array([1.0, 7.5]), np.array([v * 1.0, v * 7.5]), np.array([v, v]), o)
+    np.testing.assert_allclose(got, [[50.0], [50.0]])
+
+
+def crossing_mid_transient(policy, eta, nu, speed):
+    """A vessel crossing the own ship's track at 6 m/s, at the own ship's predicted position half way through its
+    slow-down to ``speed``: clear now and from ``t_i`` on."""
+    t_i, p_i, v_i = policy.predict(eta, nu, np.array([speed]), np.array([float(eta[2])]))
+    assert t_i[0] > 3.0  # rolled on: the speed takes seconds to settle
+    half = p_i[0] * 0.5
+    o = obstacles([[half[0], half[1] + 6.0 * t_i[0] / 2]], [[0.0, -6.0]])
+    assert np.hypot(*o.position[0]) > 20.0  # clear now
+    risk_from_t_i, _ = policy.risk.screen((t_i, p_i, v_i), o)
+    assert not risk_from_t_i[0]  # from t_i on the vessel is past and opening
+    return o
+
+
+def test_pvo_screens_the_transient_of_a_change_of_speed_alone(shared_registry):
+    """A vessel crossing the own ship's track while it slows down, unseen by the paper's screen from ``t_i``: the
+    slow-down is rolled on to its settled speed (the default ``speed_tolerance``) and its transient screened."""
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    pvo = make(shared_registry, "pvo")
+    speeds, courses = np.array([2.0]), np.array([0.0])
+    o = crossing_mid_transient(pvo, eta, nu, 2.0)
+    f, closest = pvo.screen(eta, nu, o, speeds, courses)
+    assert f[0] and closest[0] <= 20.0
+
+
+def test_pvo_screens_the_transient_of_the_guidance_commands_change_of_speed(shared_registry):
+    """The guidance command slows the ship on its heading (no route: the command is predicted as a constant course)
+    while a vessel crosses mid-transient: the command is at risk and pvo avoids, where from ``t_i`` on it is clear."""
+    eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
+    pvo = make(shared_registry, "pvo")
+    o = crossing_mid_transient(pvo, eta, nu, 2.0)
+    d = pvo.decide(0.0, eta, nu, o, command(2.0, 0.0))
+    assert d.mode != "path_following"
 
 
 def test_no_compiled_rollout_for_other_integrators(shared_registry):

@@ -221,12 +221,12 @@ class PVOParams(SearchParams):
         None, gt=0, description="integration step of the prediction, s; default the sampling period T"
     )
     speed_tolerance: float | None = Field(
-        None,
+        0.3,
         gt=0,
         description="a candidate that keeps the present heading (within course_tolerance_deg) changes its speed "
-        "alone: with a tolerance, m/s, its manoeuvre is accomplished once the surge speed error is below it, within "
-        "rollout_cap (fewer alterations in calm water, more d_min violations in a current: docs/seamanship.md); "
-        "null (default): at once, the paper's criterion, which predicts such a candidate at the present speed",
+        "alone: its manoeuvre is accomplished once the surge speed error is below this, m/s, within rollout_cap, and "
+        "its transient is screened too (docs/seamanship.md); null: at once, the paper's criterion, which predicts such "
+        "a candidate at the present speed",
     )
     post_manoeuvre_velocity: Literal["predicted", "candidate"] = Field(
         "predicted", description="velocity used after t_i: the predicted one (paper) or the candidate's"

@@ -63,6 +63,12 @@ class ClosedLoopPrediction:
     candidate_velocity: bool
     speed_tolerance: float = math.inf
 
+    def speed_alone(self, t_i: Array, nu: Array, speeds: Array) -> np.ndarray:
+        """The indices of the candidates that change their speed alone (by at least ``speed_tolerance``): those whose
+        heading change the paper's criterion accomplishes at once (``t_i`` 0), from the surge speed ``nu[0]`` (m/s,
+        through the water)."""
+        return np.nonzero((t_i == 0.0) & (np.abs(speeds - float(nu[0])) >= self.speed_tolerance))[0]
+
     @classmethod
     def of(
         cls,
@@ -111,7 +117,7 @@ class ClosedLoopPrediction:
         t_i, eta_i, nu_i = res.t, res.eta, res.nu
         if settle_speed and self.speed_tolerance < math.inf:
             # the candidates that keep the present heading change their speed alone: on until the speed settles
-            alone = np.nonzero((t_i == 0.0) & (np.abs(speeds - float(nu[0])) >= self.speed_tolerance))[0]
+            alone = self.speed_alone(t_i, nu, speeds)
             if len(alone):
                 sub = self.rollout(
                     eta,

@@ -209,3 +209,24 @@ def along_path(
     closest = a + s[..., None] * d
     dist = np.hypot(closest[..., 0], closest[..., 1]).min(axis=0)
     return np.asarray(dist <= d_min), np.asarray(dist)
+
+
+def transient_distances(start: Array, v_start: Array, t_i: Array, end: Array, v_end: Array, obstacles: Obstacles) -> Array:
+    """A lower bound (m) ``(k, m)`` on the distance from each obstacle, moved linearly, of manoeuvres that change the
+    speed alone: each runs along the straight line from ``start`` (m) ``(2,)`` now to ``end`` (m) ``(k, 2)`` at
+    ``t_i`` (s) ``(k,)``, ``t_i > 0``, its velocity changing monotonically from ``v_start`` (m/s) ``(2,)`` to
+    ``v_end`` ``(k, 2)``.
+
+    It is the closest approach of the uniform motion along that line over ``[0, t_i]``, less the most the true
+    position along the line can differ from the uniform one: a quarter of the speed change times ``t_i`` (reached
+    by a step half-way; the PD surge loop's first-order settling differs by about half of that)."""
+    rel0 = start[None, None, :] - obstacles.position[None, :, :]  # (1, m, 2) now
+    w = (end - start[None, :]) / t_i[:, None]  # the manoeuvre's mean velocity, (k, 2)
+    w = w[:, None, :] - obstacles.velocity[None, :, :]  # relative, (k, m, 2)
+    ww = np.einsum("kmi,kmi->km", w, w)
+    along = -np.einsum("kmi,kmi->km", np.broadcast_to(rel0, w.shape), w) / np.where(ww > 0.0, ww, 1.0)
+    s = np.clip(along, 0.0, t_i[:, None])
+    closest = rel0 + s[..., None] * w
+    change = np.hypot(v_end[:, 0] - v_start[0], v_end[:, 1] - v_start[1])
+    slack = 0.25 * change * t_i
+    return np.asarray(np.maximum(np.hypot(closest[..., 0], closest[..., 1]) - slack[:, None], 0.0))

@@ -122,7 +122,7 @@ from .disturbance import Disturbed
 from .handback import HandBack, HandBackSettings
 from .params import DEFAULT_RESTRICTED, EncounterName, PVOParams, SearchParams
 from .prediction import ClosedLoopPrediction, LOSGuidancePrediction, linear_prediction
-from .screening import GuidancePath, Prediction, RiskScreen, TotalVelocityObstacle
+from .screening import GuidancePath, Prediction, RiskScreen, TotalVelocityObstacle, transient_distances
 from .search import CandidateGrid, CandidateSearch, CostTerms, SearchSettings, SideConstraints
 from .static import StaticClearance
 
@@ -291,15 +291,61 @@ class VelocitySearchPolicy(AvoidancePolicy):
         near land, plus the land penalty (:mod:`usvlab_avoidance.static`), the closest approach including land."""
         prediction = self.predict(eta, nu, speeds, courses)
         if self.land is None:
-            return self.risk.screen(prediction, obstacles)
+            return self.traffic_screen(eta, nu, prediction, obstacles, courses)
         if len(obstacles):
-            f, future = self.risk.screen(prediction, obstacles)
+            f, future = self.traffic_screen(eta, nu, prediction, obstacles, courses)
         else:
             f, future = np.zeros(len(speeds), dtype=bool), np.full(len(speeds), np.inf)
         if self._land_out_of_reach(eta, float(np.max(speeds, initial=0.0))):
             return f, future
         clearance = self.land.of(eta, self.land_prediction(eta, nu, speeds, courses, prediction), courses, abs(float(nu[0])))
         return f + self.land.penalty(clearance), np.minimum(future, clearance)
+
+    def traffic_screen(
+        self, eta: Array, nu: Array, prediction: Prediction, obstacles: Obstacles, courses: Array
+    ) -> tuple[np.ndarray, Array]:
+        """``f_CPA`` (eqs. 14-15) of the candidates' predictions ``prediction`` (of ``courses``, rad, from ``eta``,
+        ``nu``) against the traffic from ``t_i`` on, and the predicted smallest future closest approach (m); a change
+        of speed alone predicted to its settling (:meth:`speed_changes`) is screened over its transient too
+        (:func:`~usvlab_avoidance.screening.transient_distances`)."""
+        f, future = self.risk.screen(prediction, obstacles)
+        changes = self.speed_changes(eta, prediction[0], courses)
+        if not len(changes) or not len(obstacles):
+            return f, future
+        closest = self._transients(eta, nu, prediction, changes, obstacles).min(axis=1)
+        f, future = f.copy(), future.copy()
+        f[changes] |= closest <= self.risk.d_min
+        future[changes] = np.minimum(future[changes], closest)
+        return f, future
+
+    def command_risk(
+        self,
+        eta: Array,
+        nu: Array,
+        prediction: Prediction,
+        obstacles: Obstacles,
+        speed: float,
+        heading: float,
+        screen: RiskScreen,
+    ) -> np.ndarray:
+        """Per obstacle ``(m,)``: eqs. (14)-(15) by ``screen`` for the guidance command ``speed`` (m/s), ``heading``
+        (rad) predicted as a constant course (``prediction``, one row), its transient included if it changes the
+        speed alone (:meth:`speed_changes`)."""
+        risk = screen.risk_each(prediction, obstacles, speed, heading)
+        changes = self.speed_changes(eta, prediction[0], np.array([heading]))
+        if len(changes) and len(obstacles):
+            risk = risk | (self._transients(eta, nu, prediction, changes, obstacles)[0] <= screen.d_min)
+        return risk
+
+    def _transients(self, eta: Array, nu: Array, prediction: Prediction, rows: np.ndarray, obstacles: Obstacles) -> Array:
+        """The lower bound on the distances (m) ``(k, m)`` of the transients of the predicted ``rows``."""
+        t_i, p_i, v_i = prediction
+        return transient_distances(eta[:2], ned_velocity(eta, nu), t_i[rows], p_i[rows], v_i[rows], obstacles)
+
+    def speed_changes(self, eta: Array, t_i: Array, courses: Array) -> np.ndarray:
+        """The indices of the candidates whose prediction runs a change of speed alone to its settling (a transient
+        from now to ``t_i`` on the present heading); none for eq. (13), whose ``t_i`` is 0."""
+        return np.zeros(0, dtype=np.intp)
 
     def land_prediction(self, eta: Array, nu: Array, speeds: Array, courses: Array, prediction: Prediction | None) -> Prediction:
         """The prediction the land screen takes: the traffic's (``prediction`` if made already, else :meth:`predict`)."""
@@ -429,7 +475,7 @@ class VelocitySearchPolicy(AvoidancePolicy):
         t_i = float(prediction[0][0])
         path = self.guidance_path(t, eta, nu, command, t_i + self.params.t_max + self.params.handback_time_margin)
         if path is None:
-            risk = self.risk.risk_each(prediction, obstacles, u_d, psi_d)
+            risk = self.command_risk(eta, nu, prediction, obstacles, u_d, psi_d, self.risk)
         else:
             risk = self.risk.along(path, obstacles, t_i + self.params.t_max)[0]
 
@@ -438,7 +484,8 @@ class VelocitySearchPolicy(AvoidancePolicy):
                 port = self.duties.port_turn_at_risk(eta, nu, path, obstacles, codes, self.params.t_max)
                 alongside = self.duties.not_past(eta, obstacles)
                 return screen.along(path, obstacles, t_i + screen.t_max)[0] | port | alongside
-            return screen.risk_each(prediction, obstacles, u_d, psi_d) | screen.risk_each(prediction, obstacles, u_d, psi_d, True)
+            steady = screen.risk_each(prediction, obstacles, u_d, psi_d, True)
+            return self.command_risk(eta, nu, prediction, obstacles, u_d, psi_d, screen) | steady
 
         duties, kept = self.duties, self.decisions.kept
         if kept is None and not risk.any():
@@ -602,6 +649,14 @@ class PVO(VelocitySearchPolicy):
         if self.params.speed_tolerance is None:
             return super().land_prediction(eta, nu, speeds, courses, prediction)
         return self._closed_loop(eta, nu, speeds, courses, settle_speed=False)
+
+    def speed_changes(self, eta: Array, t_i: Array, courses: Array) -> np.ndarray:
+        """With ``speed_tolerance``, the candidates on the present heading that were rolled on (``t_i > 0``): the
+        paper's screen starts at ``t_i``, which for a turn is the few seconds of its heading change, for a change of
+        speed up to ``rollout_cap``."""
+        if self.params.speed_tolerance is None:
+            return np.zeros(0, dtype=np.intp)
+        return np.nonzero((t_i > 0.0) & (np.abs(wrap_angle(courses - float(eta[2]))) < self.prediction.tolerance))[0]
 
     def _closed_loop(self, eta: Array, nu: Array, speeds: Array, courses: Array, settle_speed: bool = True) -> Prediction:
         """The closed-loop prediction through the water, in the known disturbance (``nu`` over ground)."""

@@ -23,13 +23,13 @@ pvo_paper_literal:
   description: "pvo, paper-literal"
   params: {decision: every_sample, handback: immediate, colreg_duties: paper, cost_scale: paper, safety_margin: 0.0,
            escape_horizon: null, review_period: null, progress_review: false, guidance_prediction: command,
-           decision_hysteresis: 0.0, review_gain: 2.0}
+           decision_hysteresis: 0.0, review_gain: 2.0, speed_tolerance: null}
 pvo_persistence_only:
   kind: pvo
   description: "pvo, persistence only"
   params: {decision: persistent, handback: clear, handback_requires_opening: false, colreg_duties: paper, cost_scale: paper,
            safety_margin: 0.0, escape_horizon: null, review_period: null, progress_review: false,
-           guidance_prediction: command, decision_hysteresis: 0.0, review_gain: 2.0}
+           guidance_prediction: command, decision_hysteresis: 0.0, review_gain: 2.0, speed_tolerance: null}
 pvo_handback_once_past:
   kind: pvo
   description: "pvo, hand back once past"
