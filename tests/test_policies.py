@@ -241,6 +241,10 @@ def test_pvo_predicts_a_change_of_speed_alone_until_the_speed_settles(shared_reg
     courses = np.array([psi, psi, psi, *(psi + np.array(offsets))])
     t_a, p_a, v_a = paper(eta, nu, speeds, courses)
     t_b, p_b, v_b = settled(eta, nu, speeds, courses)
+    # both from the same rollouts (the land screen's and the traffic's predictions of one grid)
+    pair = settled.paired(eta, nu, speeds, courses)
+    for got, want in zip((*pair[0], *pair[1]), (t_b, p_b, v_b, t_a, p_a, v_a)):
+        np.testing.assert_array_equal(got, want)
     turns = t_a > 0.0
     np.testing.assert_array_equal(t_a[turns], t_b[turns])
     np.testing.assert_array_equal(p_a[turns], p_b[turns])
@@ -319,9 +323,9 @@ def crossing_mid_transient(policy, eta, nu, speed):
 
 def test_pvo_screens_the_transient_of_a_change_of_speed_alone(shared_registry):
     """A vessel crossing the own ship's track while it slows down, unseen by the paper's screen from ``t_i``: the
-    slow-down is rolled on to its settled speed (the default ``speed_tolerance``) and its transient screened."""
+    slow-down is rolled on to its settled speed (``speed_tolerance``) and its transient screened."""
     eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
-    pvo = make(shared_registry, "pvo")
+    pvo = make(shared_registry, "pvo", speed_tolerance=0.3)
     speeds, courses = np.array([2.0]), np.array([0.0])
     o = crossing_mid_transient(pvo, eta, nu, 2.0)
     f, closest = pvo.screen(eta, nu, o, speeds, courses)
@@ -330,9 +334,10 @@ def test_pvo_screens_the_transient_of_a_change_of_speed_alone(shared_registry):
 
 def test_pvo_screens_the_transient_of_the_guidance_commands_change_of_speed(shared_registry):
     """The guidance command slows the ship on its heading (no route: the command is predicted as a constant course)
-    while a vessel crosses mid-transient: the command is at risk and pvo avoids, where from ``t_i`` on it is clear."""
+    while a vessel crosses mid-transient: with ``speed_tolerance`` the command is at risk and pvo avoids, where from
+    ``t_i`` on it is clear."""
     eta, nu = np.array([0.0, 0.0, 0.0]), np.array([4.0, 0.0, 0.0])
-    pvo = make(shared_registry, "pvo")
+    pvo = make(shared_registry, "pvo", speed_tolerance=0.3)
     o = crossing_mid_transient(pvo, eta, nu, 2.0)
     d = pvo.decide(0.0, eta, nu, o, command(2.0, 0.0))
     assert d.mode != "path_following"

@@ -95,16 +95,16 @@ def test_the_safety_margin_holds_in_the_closed_loop():
 
 def test_a_change_of_speed_alone_predicted_until_the_speed_settles_avoids_a_series_of_small_alterations():
     """Random encounter 79 of ``scenarios/montecarlo/random_encounters.yaml``: the search chose to slow the ship from
-    4 to 3.5 m/s on its heading.  With the paper's criterion (``speed_tolerance: null``) such a candidate is
-    accomplished at once, at the present speed, so every speed on the present heading looks alike to the search, and
-    each later check, made as the speed falls, finds the decision at risk: 9 alterations of 2-4 deg.  Predicted
-    until the speed settles (the default, 0.3 m/s), at most 6.  The prediction to the settling is what this run
-    needs; the screen of its transient has tests of its own (``tests/test_policies.py``)."""
+    4 to 3.5 m/s on its heading.  With the paper's criterion (the default) such a candidate is accomplished at once,
+    at the present speed, so every speed on the present heading looks alike to the search, and each later check,
+    made as the speed falls, finds the decision at risk: 9 alterations of 2-4 deg.  Predicted until the speed
+    settles (``speed_tolerance: 0.3``), at most 6.  The screen of that prediction's transient has tests of its own
+    (``tests/test_policies.py``)."""
     spec_path = Path(__file__).resolve().parents[1] / "scenarios" / "montecarlo" / "random_encounters.yaml"
     drawn = samples(load_spec(spec_path), default_registry(), relative_to=spec_path.parent)[79]
     assert drawn.name == "random_encounters_0079" and drawn.components.avoidance.kind == "pvo"
-    paper = usvlab.run(drawn, ["components.avoidance.params.speed_tolerance=null"]).metrics
-    assert paper.course_alterations > 6  # the series the default avoids
-    m = usvlab.run(drawn).metrics
+    paper = usvlab.run(drawn).metrics
+    assert paper.course_alterations > 6  # the series this option is for
+    m = usvlab.run(drawn, ["components.avoidance.params.speed_tolerance=0.3"]).metrics
     assert 1 <= m.course_alterations <= 6
     assert m.reached_goal and not m.collided and m.min_distance >= drawn.d_min + SAFETY_MARGIN / 2

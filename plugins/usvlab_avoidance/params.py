@@ -221,12 +221,13 @@ class PVOParams(SearchParams):
         None, gt=0, description="integration step of the prediction, s; default the sampling period T"
     )
     speed_tolerance: float | None = Field(
-        0.3,
+        None,
         gt=0,
         description="a candidate that keeps the present heading (within course_tolerance_deg) changes its speed "
-        "alone: its manoeuvre is accomplished once the surge speed error is below this, m/s, within rollout_cap, and "
-        "its transient is screened too (docs/seamanship.md); null: at once, the paper's criterion, which predicts such "
-        "a candidate at the present speed",
+        "alone: with a tolerance, m/s, its manoeuvre is accomplished once the surge speed error is below it, within "
+        "rollout_cap, and its transient is screened too (fewer alterations in the random encounters, more in a "
+        "harbour replay: docs/seamanship.md); null (default): at once, the paper's criterion, which predicts such a "
+        "candidate at the present speed",
     )
     post_manoeuvre_velocity: Literal["predicted", "candidate"] = Field(
         "predicted", description="velocity used after t_i: the predicted one (paper) or the candidate's"

@@ -110,11 +110,33 @@ class ClosedLoopPrediction:
         FloatingPointError
             If the prediction diverged (a non-finite predicted state).
         """
+        return self._predict(eta, nu, speeds, courses, disturbance, settle_speed, False)[0]
+
+    def paired(
+        self, eta: Array, nu: Array, speeds: Array, courses: Array, disturbance: DisturbanceEstimate | None = None
+    ) -> tuple[Prediction, Prediction]:
+        """The prediction of :meth:`__call__` and, from the same rollouts, the paper's criterion's
+        (``settle_speed=False``); the same object twice where no candidate changes its speed alone."""
+        settled, at_once = self._predict(eta, nu, speeds, courses, disturbance, True, True)
+        return settled, settled if at_once is None else at_once
+
+    def _predict(
+        self,
+        eta: Array,
+        nu: Array,
+        speeds: Array,
+        courses: Array,
+        disturbance: DisturbanceEstimate | None,
+        settle_speed: bool,
+        paired: bool,
+    ) -> tuple[Prediction, Prediction | None]:
+        """The prediction and, if ``paired`` and some candidate changes its speed alone, the paper's criterion's."""
         if disturbance is None or disturbance.is_calm:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps)
         else:
             res = self.rollout(eta, nu, speeds, courses, self.step, self.tolerance, self.max_steps, disturbance=disturbance)
         t_i, eta_i, nu_i = res.t, res.eta, res.nu
+        self._check(eta_i, nu_i)
         if settle_speed and self.speed_tolerance < math.inf:
             # the candidates that keep the present heading change their speed alone: on until the speed settles
             alone = self.speed_alone(t_i, nu, speeds)
@@ -130,13 +152,25 @@ class ClosedLoopPrediction:
                     disturbance=None if disturbance is None or disturbance.is_calm else disturbance,
                     speed_tolerance=self.speed_tolerance,
                 )
+                at_once = self._state(t_i, eta_i, nu_i, speeds, courses, disturbance) if paired else None
                 t_i, eta_i, nu_i = np.array(t_i), np.array(eta_i), np.array(nu_i)
                 t_i[alone], eta_i[alone], nu_i[alone] = sub.t, sub.eta, sub.nu
+                self._check(eta_i, nu_i)
+                return self._state(t_i, eta_i, nu_i, speeds, courses, disturbance), at_once
+        return self._state(t_i, eta_i, nu_i, speeds, courses, disturbance), None
+
+    @staticmethod
+    def _check(eta_i: Array, nu_i: Array) -> None:
         if not math.isfinite(float(np.add.reduce(eta_i, axis=None)) + float(np.add.reduce(nu_i, axis=None))):
             raise FloatingPointError(
                 "the closed-loop prediction diverged (non-finite predicted state): "
                 "the controller gains or the plant make the loop unstable"
             )
+
+    def _state(
+        self, t_i: Array, eta_i: Array, nu_i: Array, speeds: Array, courses: Array, disturbance: DisturbanceEstimate | None
+    ) -> Prediction:
+        """``t_i``, the position and the velocity after ``t_i`` (over ground in a ``disturbance``)."""
         vel = course_velocity(speeds, courses) if self.candidate_velocity else body_to_ned(eta_i[:, 2], nu_i)[:, :2]
         if disturbance is not None:
             vel = disturbance.ground_velocity(vel)

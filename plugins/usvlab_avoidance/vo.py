@@ -630,7 +630,7 @@ class PVO(VelocitySearchPolicy):
             p.speed_tolerance,
         )
         route = context.route
-        self._grid_prediction: tuple[tuple[Any, ...], Prediction] | None = None
+        self._grid_prediction: tuple[tuple[Any, ...], Prediction, Prediction] | None = None
         self._guidance_cache: tuple[float, GuidancePath, tuple[float, float], float] | None = None
         self.guidance_prediction: LOSGuidancePrediction | None = None
         if p.guidance_prediction == "los" and route is not None and len(route) >= 2:
@@ -645,9 +645,13 @@ class PVO(VelocitySearchPolicy):
     def land_prediction(self, eta: Array, nu: Array, speeds: Array, courses: Array, prediction: Prediction | None) -> Prediction:
         """The land screen predicts every candidate to its heading's settling, a change of speed alone at once
         (``speed_tolerance`` is the traffic's): its path runs on at no less than the present speed
-        (:meth:`usvlab_avoidance.static.StaticClearance.of`), so a later start would only lengthen it."""
+        (:meth:`usvlab_avoidance.static.StaticClearance.of`), so a later start would only lengthen it.  For a grid
+        just predicted (:meth:`predict`) that is the kept prediction's pair, from the same rollouts."""
         if self.params.speed_tolerance is None:
             return super().land_prediction(eta, nu, speeds, courses, prediction)
+        memo = self._grid_prediction
+        if memo is not None and prediction is memo[1] and self._same_grid(memo[0], speeds, courses, eta, nu):
+            return memo[2]
         return self._closed_loop(eta, nu, speeds, courses, settle_speed=False)
 
     def speed_changes(self, eta: Array, t_i: Array, courses: Array) -> np.ndarray:
@@ -663,6 +667,12 @@ class PVO(VelocitySearchPolicy):
         if self.disturbed.calm:
             return self.prediction(eta, nu, speeds, courses, settle_speed=settle_speed)
         return self.prediction(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now, settle_speed)
+
+    def _closed_loop_paired(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> tuple[Prediction, Prediction]:
+        """:meth:`_closed_loop` and, from the same rollouts, with ``settle_speed=False``."""
+        if self.disturbed.calm:
+            return self.prediction.paired(eta, nu, speeds, courses)
+        return self.prediction.paired(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
 
     def _longest_manoeuvre(self) -> float:
         """``rollout_cap`` (s)."""
@@ -705,15 +715,23 @@ class PVO(VelocitySearchPolicy):
 
         The prediction of a whole grid is kept (read-only) for the next call with the same candidate arrays from the
         same state: the stages of one search (the escape's screen and its distance after the manoeuvre) share it."""
-        key = (speeds, courses, tuple(eta.tolist()), tuple(nu.tolist()), self.disturbed.now)
         memo = self._grid_prediction
-        if memo is not None:
-            old = memo[0]
-            if old[0] is speeds and old[1] is courses and old[4] is key[4] and old[2:4] == key[2:4]:
-                return memo[1]
-        result = self._closed_loop(eta, nu, speeds, courses)
-        if len(speeds) >= GRID_MEMO:
-            for part in result:
-                part.setflags(write=False)
-            self._grid_prediction = (key, result)
+        if memo is not None and self._same_grid(memo[0], speeds, courses, eta, nu):
+            return memo[1]
+        if len(speeds) < GRID_MEMO:
+            return self._closed_loop(eta, nu, speeds, courses)
+        result, at_once = self._closed_loop_paired(eta, nu, speeds, courses)
+        for part in (*result, *at_once):
+            part.setflags(write=False)
+        self._grid_prediction = ((speeds, courses, tuple(eta.tolist()), tuple(nu.tolist()), self.disturbed.now), result, at_once)
         return result
+
+    def _same_grid(self, key: tuple[Any, ...], speeds: Array, courses: Array, eta: Array, nu: Array) -> bool:
+        """``key`` is that of the same candidate arrays from the same state in the same disturbance."""
+        return (
+            key[0] is speeds
+            and key[1] is courses
+            and key[4] is self.disturbed.now
+            and key[2] == tuple(eta.tolist())
+            and key[3] == tuple(nu.tolist())
+        )
