@@ -69,6 +69,14 @@ class ClosedLoopPrediction:
         through the water)."""
         return np.nonzero((t_i == 0.0) & (np.abs(speeds - float(nu[0])) >= self.speed_tolerance))[0]
 
+    def rolled_on(self, heading: float, t_i: Array, courses: Array) -> np.ndarray:
+        """The indices of the candidates whose prediction (``t_i``, s) this rolled on to a settled speed: those
+        accomplished later than at once on the present ``heading`` (rad), the heading's criterion met from the start
+        (:meth:`speed_alone`); none without a speed tolerance."""
+        if self.speed_tolerance == math.inf:
+            return np.zeros(0, dtype=np.intp)
+        return np.nonzero((t_i > 0.0) & (np.abs(wrap_angle(courses - heading)) < self.tolerance))[0]
+
     @classmethod
     def of(
         cls,

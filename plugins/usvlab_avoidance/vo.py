@@ -114,6 +114,7 @@ import numpy as np
 
 from usvlab import Array, AvoidanceDecision, AvoidancePolicy, GuidanceCommand, Obstacles
 from usvlab.contract.colregs import Encounter
+from usvlab.contract.environment import DisturbanceEstimate
 from usvlab.contract.kinematics import ned_velocity, wrap_angle
 
 from .colreg_duties import ColregDuties, DutySettings
@@ -655,24 +656,27 @@ class PVO(VelocitySearchPolicy):
         return self._closed_loop(eta, nu, speeds, courses, settle_speed=False)
 
     def speed_changes(self, eta: Array, t_i: Array, courses: Array) -> np.ndarray:
-        """With ``speed_tolerance``, the candidates on the present heading that were rolled on (``t_i > 0``): the
-        paper's screen starts at ``t_i``, which for a turn is the few seconds of its heading change, for a change of
-        speed up to ``rollout_cap``."""
-        if self.params.speed_tolerance is None:
-            return np.zeros(0, dtype=np.intp)
-        return np.nonzero((t_i > 0.0) & (np.abs(wrap_angle(courses - float(eta[2]))) < self.prediction.tolerance))[0]
+        """With ``speed_tolerance``, the candidates the closed-loop prediction rolled on to a settled speed
+        (:meth:`ClosedLoopPrediction.rolled_on`): the paper's screen starts at ``t_i``, which for a turn is the few
+        seconds of its heading change, for a change of speed up to ``rollout_cap``."""
+        return self.prediction.rolled_on(float(eta[2]), t_i, courses)
+
+    def _in_water(self, eta: Array, nu: Array) -> tuple[Array, DisturbanceEstimate | None]:
+        """``nu`` (over ground) through the water and the known disturbance the prediction integrates (``None``:
+        calm)."""
+        if self.disturbed.calm:
+            return nu, None
+        return self.disturbed.water_nu(eta, nu), self.disturbed.now
 
     def _closed_loop(self, eta: Array, nu: Array, speeds: Array, courses: Array, settle_speed: bool = True) -> Prediction:
         """The closed-loop prediction through the water, in the known disturbance (``nu`` over ground)."""
-        if self.disturbed.calm:
-            return self.prediction(eta, nu, speeds, courses, settle_speed=settle_speed)
-        return self.prediction(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now, settle_speed)
+        water, disturbance = self._in_water(eta, nu)
+        return self.prediction(eta, water, speeds, courses, disturbance, settle_speed)
 
     def _closed_loop_paired(self, eta: Array, nu: Array, speeds: Array, courses: Array) -> tuple[Prediction, Prediction]:
         """:meth:`_closed_loop` and, from the same rollouts, with ``settle_speed=False``."""
-        if self.disturbed.calm:
-            return self.prediction.paired(eta, nu, speeds, courses)
-        return self.prediction.paired(eta, self.disturbed.water_nu(eta, nu), speeds, courses, self.disturbed.now)
+        water, disturbance = self._in_water(eta, nu)
+        return self.prediction.paired(eta, water, speeds, courses, disturbance)
 
     def _longest_manoeuvre(self) -> float:
         """``rollout_cap`` (s)."""
